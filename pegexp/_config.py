@@ -1,0 +1,45 @@
+"""Configuration building blocks shared by every layer (no imports of the package).
+
+Config types live beside the code that uses them (`pegexp.sim.config`,
+`pegexp.control.config`, `pegexp.operator.config`, ...) as frozen dataclasses
+whose fields are declared with :func:`param`. The protocol reader
+(`pegexp.experiment.schema`) walks these dataclasses generically: it rejects
+unknown keys, checks types, applies the ``lo``/``hi`` bounds recorded here and
+then calls each dataclass's optional ``check()`` for consistency rules; a
+``ConfigError`` raised there names its key relative to that dataclass and
+the reader prefixes the section's path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A bad configuration value; ``key`` is its dotted path, e.g. ``geometry.hole_diameter_mm``."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"{key}: {message}" if key else message)
+        self.key = key
+        self.message = message
+
+
+def param(
+    default: Any,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    doc: str = "",
+) -> Any:
+    """A dataclass field with an inclusive range [lo, hi] (``lo_open``: lo excluded) and a doc line."""
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc}
+    if isinstance(default, list | dict | set):
+        raise TypeError("use tuples for sequence defaults so configs stay frozen")
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def section(cls: type) -> Any:
+    """A nested config section defaulting to ``cls()``."""
+    return dataclasses.field(default_factory=cls)

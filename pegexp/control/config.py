@@ -1,0 +1,50 @@
+"""Configuration of the paper's control laws (Table I, Table II, Eq. 14)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pegexp._config import ConfigError, param
+
+# Waypoints of the machine's path, relative to the nominal goal q_hat_d, mm
+# (x, y, z; z up). An approach from above, ending on the hole axis.
+DEFAULT_WAYPOINTS_MM = (
+    (-200.0, -250.0, 260.0),
+    (-120.0, -100.0, 200.0),
+    (0.0, 0.0, 110.0),
+    (0.0, 0.0, 40.0),
+    (0.0, 0.0, 0.0),
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectoryConfig:
+    max_speed_m_per_s: float = param(0.2, lo=0.0, lo_open=True, doc="Table I")
+    max_acceleration_m_per_s2: float = param(2.0, lo=0.0, lo_open=True, doc="Table I")
+    waypoints_mm: tuple[tuple[float, float, float], ...] = param(
+        DEFAULT_WAYPOINTS_MM, doc="relative to q_hat_d; last must be (0, 0, 0) (Sec. II-B, Fig. 3)"
+    )
+
+    def check(self) -> None:
+        if len(self.waypoints_mm) < 2:
+            raise ConfigError("waypoints_mm", "needs at least two waypoints")
+        for i, w in enumerate(self.waypoints_mm):
+            if len(w) != 3:
+                raise ConfigError(f"waypoints_mm[{i}]", "expected three numbers (x, y, z)")
+        if any(abs(c) > 1e-9 for c in self.waypoints_mm[-1]):
+            raise ConfigError("waypoints_mm", "the last waypoint must be the goal, (0, 0, 0)")
+
+
+@dataclasses.dataclass(frozen=True)
+class HapticsConfig:
+    k_min_n_per_m: float = param(10.0, lo=0.0, doc="Table II, virtual fixture min stiffness")
+    k_max_n_per_m: float = param(75.0, lo=0.0, doc="Table II, virtual fixture max stiffness")
+    damping_n_s_per_m: float = param(7.5, lo=0.0, doc="Table II, b = tau k_max with tau = 0.1 s")
+    kv_min_n_per_m: float = param(200.0, lo=0.0, doc="Table II, potential field min stiffness")
+    kv_max_n_per_m: float = param(1000.0, lo=0.0, doc="Table II, potential field max stiffness")
+
+    def check(self) -> None:
+        if self.k_min_n_per_m > self.k_max_n_per_m:
+            raise ConfigError("k_min_n_per_m", "must not exceed haptics.k_max_n_per_m")
+        if self.kv_min_n_per_m > self.kv_max_n_per_m:
+            raise ConfigError("kv_min_n_per_m", "must not exceed haptics.kv_max_n_per_m")

@@ -1,0 +1,108 @@
+"""What one trial produces: a small frozen result record and its time-series trace.
+
+The trace is stored as ``traces/<trial:05d>.npz`` in a results folder, with the
+array names below (SI units, world frame of the robot base, z up).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+OUTCOMES = ("inserted", "collision", "timeout")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialResult:
+    """Outcome of one trial, judged in the physical world only.
+
+    ``completion_time_s`` is the first instant the peg counted as inserted
+    (NaN unless ``outcome == "inserted"``); ``peak_force_n`` is the largest
+    total normal contact force between peg and plate seen during the trial.
+    """
+
+    outcome: str
+    completion_time_s: float
+    peak_force_n: float
+    max_penetration_mm: float
+    final_tip_error_mm: (
+        float  # lateral distance of the physical tip from the true hole axis at the end
+    )
+
+    def __post_init__(self) -> None:
+        if self.outcome not in OUTCOMES:
+            raise ValueError(f"outcome must be one of {OUTCOMES}, got {self.outcome!r}")
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "inserted"
+
+    def as_row(self) -> dict[str, object]:
+        row = dataclasses.asdict(self)
+        row["success"] = self.success
+        return row
+
+
+TRACE_FIELDS = {
+    # name: (shape after the time axis, meaning)
+    "t_s": ((), "time since the start of the trial, s"),
+    "q_m_m": ((3,), "machine input q_m, tip position, m"),
+    "q_h_m": ((3,), "human input q_h (device handle mapped to robot space), m"),
+    "q_ref_m": ((3,), "blended reference q_ref (Eq. 1), m"),
+    "tip_m": ((3,), "physical peg tip position, m"),
+    "alpha": ((), "level of autonomy"),
+    "d_e_m": ((), "distance d_e measured in the virtual world, m"),
+    "f_h_n": ((3,), "haptic force F_H on the operator's hand (Eq. 15), N"),
+    "contact_force_n": ((), "total normal contact force peg-plate, N"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Trace:
+    """Time series sampled at the high-level rate, plus the two goal positions (3,), m."""
+
+    arrays: dict[str, np.ndarray]
+    goal_nominal_m: np.ndarray
+    goal_true_m: np.ndarray
+
+    def __post_init__(self) -> None:
+        missing = set(TRACE_FIELDS) - set(self.arrays)
+        if missing:
+            raise ValueError(f"trace lacks {sorted(missing)}")
+        n = len(self.arrays["t_s"])
+        for name, (shape, _) in TRACE_FIELDS.items():
+            if self.arrays[name].shape != (n, *shape):
+                raise ValueError(f"trace field {name} has shape {self.arrays[name].shape}")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    def save(self, path: Path) -> None:
+        """Write atomically: a temporary file in the same folder, fsync, then rename."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(
+                    fh,
+                    goal_nominal_m=self.goal_nominal_m,
+                    goal_true_m=self.goal_true_m,
+                    **self.arrays,
+                )
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    @classmethod
+    def load(cls, path: Path) -> Trace:
+        with np.load(path) as data:
+            arrays = {name: data[name] for name in TRACE_FIELDS}
+            return cls(arrays, data["goal_nominal_m"], data["goal_true_m"])

@@ -1,0 +1,129 @@
+"""Configuration of the simulated testbed: geometry, scene, robot control, rates, outcome rules.
+
+Protocol files give lengths in millimetres (names end in ``_mm``); the
+simulator converts to SI at its edge. Values marked *calibrated* were set so
+that the autonomous condition reproduces the paper's Fig. 9 / Table III;
+everything else is a design choice or from the paper, as each doc says.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pegexp._config import ConfigError, param
+
+
+@dataclasses.dataclass(frozen=True)
+class GeometryConfig:
+    peg_diameter_mm: float = param(
+        10.0, lo=1.0, hi=50.0, doc="rigid cylindrical peg (drill-bit stand-in)"
+    )
+    peg_length_mm: float = param(
+        100.0, lo=20.0, hi=300.0, doc="peg length beyond the end-effector frame"
+    )
+    hole_diameter_mm: float = param(12.0, lo=1.0, hi=60.0, doc="through-hole diameter")
+    chamfer_width_mm: float = param(
+        4.0, lo=0.0, hi=20.0, doc="radial width of the 45 deg entry chamfer"
+    )
+    chamfer_angle_deg: float = param(
+        45.0, lo=10.0, hi=80.0, doc="chamfer angle from the plate surface"
+    )
+    plate_thickness_mm: float = param(40.0, lo=5.0, hi=200.0, doc="plate thickness")
+    plate_size_mm: float = param(300.0, lo=50.0, hi=1000.0, doc="plate edge length (square plate)")
+    hole_sectors: int = param(
+        24, lo=8, hi=64, doc="convex pieces of the holed plate (PYBULLET-NOTES)"
+    )
+    friction: float = param(
+        0.3, lo=0.0, hi=2.0, doc="Coulomb friction peg-plate (steel on aluminium, dry ~0.3-0.6)"
+    )
+
+    def check(self) -> None:
+        if self.hole_diameter_mm <= self.peg_diameter_mm:
+            raise ConfigError("hole_diameter_mm", "must exceed geometry.peg_diameter_mm")
+        if self.hole_diameter_mm / 2 + self.chamfer_width_mm >= self.plate_size_mm / 2:
+            raise ConfigError("plate_size_mm", "must be larger than the chamfered hole")
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+    hole_position_mm: tuple[float, float, float] = param(
+        (400.0, 0.0, 0.0), doc="nominal hole centre on the plate's top surface, robot base frame"
+    )
+    goal_depth_mm: float = param(
+        25.0,
+        lo=0.0,
+        hi=150.0,
+        doc="q_hat_d lies this far below the nominal surface on the hole axis",
+    )
+    d_e_mode: str = param("height", doc="'height' above the nominal surface or 'closest' distance")
+
+    def check(self) -> None:
+        if len(self.hole_position_mm) != 3:
+            raise ConfigError("hole_position_mm", "expected three numbers (x, y, z)")
+        if self.d_e_mode not in ("height", "closest"):
+            raise ConfigError("d_e_mode", f"expected 'height' or 'closest', got {self.d_e_mode!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotConfig:
+    joint_stiffness_nm_per_rad: tuple[float, ...] = param(
+        (60.0, 60.0, 60.0, 20.0, 20.0, 20.0), doc="compliant joint control of the physical arm"
+    )
+    joint_damping_nms_per_rad: tuple[float, ...] = param(
+        (3.0, 3.0, 3.0, 0.8, 0.8, 0.8), doc="joint damping of the physical arm's controller"
+    )
+    filter_stiffness_nm_per_rad: tuple[float, ...] = param(
+        (200.0, 200.0, 200.0, 40.0, 40.0, 40.0), doc="dynamics filter K (Fig. 5)"
+    )
+    filter_damping_nms_per_rad: tuple[float, ...] = param(
+        (20.0, 20.0, 20.0, 3.0, 3.0, 3.0), doc="dynamics filter damping (Fig. 5)"
+    )
+    ik_damping: float = param(
+        0.05, lo=0.0, hi=1.0, doc="damped least squares lambda (Wampler 1986)"
+    )
+
+    def check(self) -> None:
+        for key in (
+            "joint_stiffness_nm_per_rad",
+            "joint_damping_nms_per_rad",
+            "filter_stiffness_nm_per_rad",
+            "filter_damping_nms_per_rad",
+        ):
+            values = getattr(self, key)
+            if len(values) != 6:
+                raise ConfigError(f"{key}", f"expected 6 values, one per joint, got {len(values)}")
+            if any(v <= 0 for v in values):
+                raise ConfigError(f"{key}", "values must be positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class RatesConfig:
+    physics_hz: float = param(
+        1000.0, lo=240.0, hi=10000.0, doc="physics and haptic loop (PYBULLET-NOTES: 1 ms)"
+    )
+    high_level_hz: float = param(
+        20.0, lo=1.0, hi=1000.0, doc="V-REP's rate in the paper (Sec. II-D)"
+    )
+
+    def check(self) -> None:
+        ratio = self.physics_hz / self.high_level_hz
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ConfigError("high_level_hz", "must divide rates.physics_hz exactly")
+
+
+@dataclasses.dataclass(frozen=True)
+class OutcomeConfig:
+    insertion_depth_mm: float = param(
+        5.0,
+        lo=0.0,
+        lo_open=True,
+        hi=100.0,
+        doc="tip this far below the true surface, inside the hole",
+    )
+    collision_force_n: float = param(
+        20.0, lo=0.0, lo_open=True, doc="pressing on the plate outside the hole beyond this fails"
+    )
+    blocked_time_s: float = param(
+        1.0, lo=0.0, lo_open=True, doc="resting on the plate outside the hole this long fails"
+    )
+    time_limit_s: float = param(15.0, lo=0.0, lo_open=True, doc="timeout")
