@@ -33,7 +33,7 @@ def param(
     lo_open: bool = False,
     doc: str = "",
 ) -> Any:
-    """A dataclass field with an inclusive range [lo, hi] (``lo_open``: lo excluded) and a doc line."""
+    """A dataclass field with an inclusive range [lo, hi] (``lo_open``: lo excluded), a doc line."""
     meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc}
     if isinstance(default, list | dict | set):
         raise TypeError("use tuples for sequence defaults so configs stay frozen")
