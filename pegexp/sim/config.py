@@ -23,7 +23,10 @@ class GeometryConfig:
     )
     hole_diameter_mm: float = param(12.0, lo=1.0, hi=60.0, doc="through-hole diameter")
     chamfer_width_mm: float = param(
-        4.0, lo=0.0, hi=20.0, doc="radial width of the 45 deg entry chamfer"
+        5.0,
+        lo=0.0,
+        hi=20.0,
+        doc="45 deg entry chamfer width; calibrated: autonomous tolerance (Table III, 6 mm)",
     )
     chamfer_angle_deg: float = param(
         45.0, lo=10.0, hi=80.0, doc="chamfer angle from the plate surface"
@@ -34,7 +37,7 @@ class GeometryConfig:
         24, lo=8, hi=64, doc="convex pieces of the holed plate (PYBULLET-NOTES)"
     )
     friction: float = param(
-        0.3, lo=0.0, hi=2.0, doc="Coulomb friction peg-plate (steel on aluminium, dry ~0.3-0.6)"
+        0.5, lo=0.0, hi=2.0, doc="Coulomb friction peg-plate: steel on aluminium, dry, 0.47-0.61"
     )
 
     def check(self) -> None:
@@ -67,16 +70,19 @@ class SceneConfig:
 @dataclasses.dataclass(frozen=True)
 class RobotConfig:
     joint_stiffness_nm_per_rad: tuple[float, ...] = param(
-        (60.0, 60.0, 60.0, 20.0, 20.0, 20.0), doc="compliant joint control of the physical arm"
+        (600.0, 600.0, 400.0, 150.0, 150.0, 50.0),
+        doc="physical arm joint stiffness; tip ~1.5 kN/m lateral, 5.5 kN/m vertical",
     )
     joint_damping_nms_per_rad: tuple[float, ...] = param(
-        (3.0, 3.0, 3.0, 0.8, 0.8, 0.8), doc="joint damping of the physical arm's controller"
+        (24.5, 25.0, 11.0, 2.8, 2.3, 0.32), doc="about critical at the goal pose"
     )
     filter_stiffness_nm_per_rad: tuple[float, ...] = param(
-        (200.0, 200.0, 200.0, 40.0, 40.0, 40.0), doc="dynamics filter K (Fig. 5)"
+        (220.0, 240.0, 70.0, 12.0, 8.0, 0.5),
+        doc="dynamics filter K (Fig. 5): ~30 rad/s on the arm's inertia at the goal pose",
     )
     filter_damping_nms_per_rad: tuple[float, ...] = param(
-        (20.0, 20.0, 20.0, 3.0, 3.0, 3.0), doc="dynamics filter damping (Fig. 5)"
+        (15.0, 16.0, 4.5, 0.8, 0.5, 0.03),
+        doc="dynamics filter damping (Fig. 5): about critical at the goal pose",
     )
     ik_damping: float = param(
         0.05, lo=0.0, hi=1.0, doc="damped least squares lambda (Wampler 1986)"

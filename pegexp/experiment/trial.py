@@ -1,0 +1,158 @@
+"""One trial, wired in one place: worlds, robot, machine trajectory, policy, operator, judge.
+
+Loop structure (rates from the protocol):
+
+* every high-level tick (20 Hz, V-REP's rate): the virtual world measures
+  d_e for the last reference, the policy gives alpha (Eq. 13/14), the
+  reference q_ref = alpha q_m + (1 - alpha) q_h (Eq. 1) goes through IK and
+  the dynamics filter, giving the joint path for the coming period;
+* every physics step (1 kHz): the physical arm follows that path, the
+  operator's hand moves under the haptic force (Eq. 15), the judge looks at
+  the physical world.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pegexp.control.haptics import PlateObstacle, haptic_force
+from pegexp.control.policies import make_policy
+from pegexp.control.trajectory import MachineTrajectory
+from pegexp.experiment.protocol import ConditionConfig, Protocol
+from pegexp.experiment.records import TRACE_FIELDS, Trace, TrialResult
+from pegexp.sim.outcome import OutcomeJudge
+from pegexp.sim.world import HOME_RAD, PhysicalWorld, VirtualWorld
+
+MM = 1e-3
+
+
+def make_condition_policy(condition: ConditionConfig, sigma_m: float):
+    if condition.policy == "fixed":
+        return make_policy("fixed", alpha=condition.alpha)
+    if condition.policy == "linear":
+        return make_policy("linear", range_m=condition.linear_range_mm * MM)
+    return make_policy(
+        "uncertainty",
+        sigma_m=sigma_m,
+        time_constant_s=condition.filter_time_constant_s,
+        filter_on_at_s=condition.filter_on_at_s,
+    )
+
+
+def run_trial(
+    protocol: Protocol, condition: str, offset_x_m: float, offset_z_m: float, seed: int
+) -> tuple[TrialResult, Trace]:
+    """Run one trial; a pure function of its arguments.
+
+    ``offset_x_m``, ``offset_z_m``: the goal error Δ_e (x, 0, z), m, known only to
+    the physical world. ``seed`` seeds the operator's variability.
+    """
+    cond = protocol.conditions[condition]
+    geometry, rates = protocol.geometry, protocol.rates
+    hole_nominal = np.array(protocol.scene.hole_position_mm) * MM
+    hole_true = hole_nominal + np.array([offset_x_m, 0.0, offset_z_m])
+    goal_nominal = hole_nominal - np.array([0.0, 0.0, protocol.scene.goal_depth_mm * MM])
+    trajectory = MachineTrajectory.from_config(protocol.trajectory, goal_nominal)
+    substeps = round(rates.physics_hz / rates.high_level_hz)
+    tick_s = 1.0 / rates.high_level_hz
+    step_s = tick_s / substeps
+    policy = make_condition_policy(cond, protocol.uncertainty.sigma_e_mm * MM)
+    operator = None
+    if cond.operator != "none":
+        from pegexp.operator import make_operator  # the shared condition's human
+
+        operator = make_operator(protocol, cond.operator, np.random.default_rng(seed))
+    obstacle = PlateObstacle(
+        surface_z_m=float(hole_nominal[2]),
+        hole_center_xy_m=(float(hole_nominal[0]), float(hole_nominal[1])),
+        opening_radius_m=(geometry.hole_diameter_mm / 2 + geometry.chamfer_width_mm) * MM,
+    )
+    judge = OutcomeJudge(protocol.outcome, geometry, hole_true)
+
+    n_ticks = math.ceil(protocol.outcome.time_limit_s / tick_s) + 1
+    trace = {name: np.full((n_ticks, *shape), np.nan) for name, (shape, _) in TRACE_FIELDS.items()}
+    start = trajectory.position(0.0)
+
+    with VirtualWorld(
+        geometry, protocol.robot, hole_nominal, tick_s, substeps, protocol.scene.d_e_mode
+    ) as virtual:
+        theta0, err = virtual.solve_ik(start, HOME_RAD, iterations=200)
+        if err > 1e-4:
+            raise ValueError(f"the trajectory's start {start} is out of the arm's reach")
+        virtual.reset(theta0)
+        with PhysicalWorld(geometry, protocol.robot, hole_true, step_s, theta0) as physical:
+            q_h = start.copy() if operator is None else operator.reset(start, trajectory)
+            q_h_dot = np.zeros(3)
+            alpha = policy.step(virtual.distance_to_nominal(theta0), tick_s, 0.0)
+            f_h = np.zeros(3)
+            contact_force = 0.0
+            k = 0
+            outcome = None
+            while outcome is None:
+                t = k * tick_s
+                q_m = trajectory.position(t)
+                if k > 0:
+                    alpha = policy.step(virtual.distance_to_nominal(virtual.theta_ik), tick_s, t)
+                q_ref = alpha * q_m + (1.0 - alpha) * q_h
+                path, rates_path = virtual.step(q_ref)
+                tip, _ = physical.tip_state()
+                _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, virtual, f_h, contact_force)
+                for i in range(substeps):
+                    ts = t + (i + 1) * step_s
+                    physical.step(path[i], rates_path[i])
+                    if operator is not None:
+                        q_m_now = trajectory.position(ts)
+                        f_h = haptic_force(alpha, q_h, q_h_dot, q_m_now, obstacle, protocol.haptics)
+                        q_h, q_h_dot = operator.step(step_s, ts, f_h, physical)
+                    tip, tip_vel = physical.tip_state()
+                    points = physical.client.getContactPoints(physical.arm, physical.plate)
+                    contact_force = sum(pt[9] for pt in points)
+                    outcome = judge.update(ts, tip, float(np.linalg.norm(tip_vel)), points)
+                    if outcome is not None:
+                        break
+                k += 1
+            tip, _ = physical.tip_state()
+            if k < n_ticks:
+                _record(
+                    trace,
+                    k,
+                    judge.time_s,
+                    trajectory.position(judge.time_s),
+                    q_h,
+                    alpha * trajectory.position(judge.time_s) + (1 - alpha) * q_h,
+                    tip,
+                    alpha,
+                    virtual,
+                    f_h,
+                    contact_force,
+                )
+                k += 1
+
+    lateral = float(np.hypot(tip[0] - hole_true[0], tip[1] - hole_true[1]))
+    result = TrialResult(
+        outcome=outcome,
+        completion_time_s=judge.time_s if outcome == "inserted" else math.nan,
+        peak_force_n=judge.peak_force_n,
+        max_penetration_mm=judge.max_penetration_m / MM,
+        final_tip_error_mm=lateral / MM,
+    )
+    arrays = {name: values[:k] for name, values in trace.items()}
+    if operator is None:
+        arrays["q_h_m"][:] = np.nan  # no human in the loop
+    return result, Trace(arrays, goal_nominal, hole_true - (hole_nominal - goal_nominal))
+
+
+def _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, virtual, f_h, contact_force) -> None:
+    if k >= len(trace["t_s"]):
+        return
+    trace["t_s"][k] = t
+    trace["q_m_m"][k] = q_m
+    trace["q_h_m"][k] = q_h
+    trace["q_ref_m"][k] = q_ref
+    trace["tip_m"][k] = tip
+    trace["alpha"][k] = alpha
+    trace["d_e_m"][k] = virtual.distance_to_nominal(virtual.theta_ik)
+    trace["f_h_n"][k] = f_h
+    trace["contact_force_n"][k] = contact_force

@@ -1,0 +1,84 @@
+"""The outcome of a trial, judged from the physical world's state only.
+
+* ``inserted``: the peg tip is at least the insertion depth below the true
+  plate surface and inside the hole's bore.
+* ``collision``: the peg presses on the plate's top face (outside the hole's
+  chamfered opening) beyond the force threshold, or rests there, not moving,
+  for the blocked time.
+* ``timeout``: neither by the time limit.
+
+Nothing here looks at the goal error or at what was commanded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pegexp.sim.config import GeometryConfig, OutcomeConfig
+
+STILL_M_PER_S = 0.005  # a tip slower than this is "not moving"
+FACE_TOLERANCE_M = 3e-4  # contact points this close to the top face belong to it
+
+
+class OutcomeJudge:
+    """Fed the physical world each physics step; says when and how the trial ended."""
+
+    def __init__(self, cfg: OutcomeConfig, geometry: GeometryConfig, hole_true_m: np.ndarray):
+        self.cfg = cfg
+        self.hole = np.asarray(hole_true_m, dtype=float)
+        self.bore_radius_m = geometry.hole_diameter_mm / 2000
+        self.opening_radius_m = self.bore_radius_m + geometry.chamfer_width_mm / 1000
+        self.depth_m = cfg.insertion_depth_mm / 1000
+        self.blocked_since_s: float | None = None
+        self.outcome: str | None = None
+        self.time_s = math.nan
+        self.peak_force_n = 0.0
+        self.max_penetration_m = 0.0
+
+    def face_force(self, contact_points) -> float:
+        """Normal force of the contacts on the top face outside the opening, N."""
+        hx, hy, hz = self.hole.tolist()
+        r2 = (self.opening_radius_m - FACE_TOLERANCE_M) ** 2
+        force = 0.0
+        for pt in contact_points:
+            x, y, z = pt[6]
+            if z > hz - FACE_TOLERANCE_M and (x - hx) ** 2 + (y - hy) ** 2 > r2:
+                force += pt[9]
+        return force
+
+    def update(
+        self, t_s: float, tip_m: np.ndarray, tip_speed_m_per_s: float, contact_points
+    ) -> str | None:
+        """Judge one physics step; returns the outcome once decided, else None."""
+        if self.outcome is not None:
+            return self.outcome
+        total = 0.0
+        for pt in contact_points:
+            total += pt[9]
+            if -pt[8] > self.max_penetration_m:
+                self.max_penetration_m = -pt[8]
+        self.peak_force_n = max(self.peak_force_n, total)
+        dx, dy = tip_m[0] - self.hole[0], tip_m[1] - self.hole[1]
+        in_bore = dx * dx + dy * dy < self.bore_radius_m**2
+        if in_bore and tip_m[2] <= self.hole[2] - self.depth_m:
+            return self._end("inserted", t_s)
+        face = self.face_force(contact_points) if contact_points else 0.0
+        if face > self.cfg.collision_force_n:
+            return self._end("collision", t_s)
+        if face > 0.0 and tip_speed_m_per_s < STILL_M_PER_S:
+            if self.blocked_since_s is None:
+                self.blocked_since_s = t_s
+            elif t_s - self.blocked_since_s >= self.cfg.blocked_time_s:
+                return self._end("collision", t_s)
+        else:
+            self.blocked_since_s = None
+        if t_s >= self.cfg.time_limit_s:
+            return self._end("timeout", t_s)
+        return None
+
+    def _end(self, outcome: str, t_s: float) -> str:
+        self.outcome = outcome
+        self.time_s = t_s
+        return outcome
