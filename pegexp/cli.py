@@ -25,14 +25,168 @@ def main() -> None:
     """Simulated reproduction of Owan, Garbini & Devasia's uncertainty-based shared control."""
 
 
+def _parse_workers(text: str | None) -> int | None:
+    if text is None:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        fail(f"--workers: expected a positive integer, got {text!r}")
+    return value
+
+
+def _counts_text(progress) -> str:
+    return "  ".join(
+        f"{c} {done}/{total} ({ok} ok)" for c, (done, ok, total) in progress.by_condition.items()
+    )
+
+
+class _PlainProgress:
+    """One line per finished trial, for logs and pipes."""
+
+    def __call__(self, p) -> None:
+        if p.last is None:
+            click.echo(f"{p.total} trials, {p.done} already done")
+            return
+        r = p.last
+        time_text = (
+            f" in {r['completion_time_s']:.2f} s" if r["success"] and r["completion_time_s"] else ""
+        )
+        width = len(str(p.total))
+        click.echo(
+            f"[{p.done:>{width}}/{p.total}] trial {r['trial']} {r['condition']} "
+            f"dx={r['offset_x_mm']:g} mm dz={r['offset_z_mm']:+.1f} mm run {r['repetition']}: "
+            f"{r['outcome']}{time_text} | {_counts_text(p)}"
+        )
+
+    def close(self) -> None:
+        pass
+
+
+class _RichProgress:
+    """A bar with ETA and live success counts per condition.
+
+    Refreshed from the callback only (no refresh thread), so the process pool
+    never forks while another thread holds a lock.
+    """
+
+    def __init__(self, console) -> None:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
+
+        self._progress = Progress(
+            TextColumn("trials"),
+            BarColumn(bar_width=24),
+            MofNCompleteColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+            TextColumn("{task.fields[counts]}"),
+            console=console,
+            auto_refresh=False,
+        )
+        self._task = None
+
+    def __call__(self, p) -> None:
+        if self._task is None:
+            self._progress.start()
+            self._task = self._progress.add_task(
+                "trials", total=p.total, completed=p.done, counts=_counts_text(p)
+            )
+        else:
+            self._progress.update(self._task, completed=p.done, counts=_counts_text(p))
+        self._progress.refresh()
+
+    def close(self) -> None:
+        self._progress.stop()
+
+
+def _summary_lines(summary) -> list[str]:
+    import math
+
+    lines = [f"{summary.out_dir}: {summary.done} of {summary.total} trials done"]
+    width = max(len("condition"), *(len(c.condition) for c in summary.conditions))
+    lines.append(f"  {'condition':<{width}}  {'done':>9}  {'success':>9}  mean time")
+    for c in summary.conditions:
+        mean = "-" if math.isnan(c.mean_completion_time_s) else f"{c.mean_completion_time_s:.2f} s"
+        lines.append(
+            f"  {c.condition:<{width}}  {f'{c.done}/{c.total}':>9}  "
+            f"{f'{c.successes}/{c.done}':>9}  {mean}"
+        )
+    return lines
+
+
 @main.command()
-@click.argument("protocol", type=click.Path(dir_okay=False))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), help="results folder")
-@click.option("--workers", type=int, default=None, help="worker processes (default: all cores)")
+@click.argument("protocol")
+@click.option("--out", "out_dir", help="results folder (default: results/<protocol name>/)")
+@click.option("--workers", default=None, help="worker processes (default: all cores)")
 @click.option("--fresh", is_flag=True, help="discard an existing results folder")
-def run(protocol: str, out_dir: str | None, workers: int | None, fresh: bool) -> None:
+def run(protocol: str, out_dir: str | None, workers: str | None, fresh: bool) -> None:
     """Run every trial of PROTOCOL (TOML), resuming what is already done."""
-    fail("'run' is not built yet (issue 5)")
+    import shlex
+    import traceback
+
+    from rich.console import Console
+
+    from pegexp.experiment.runner import (
+        JobFailed,
+        ResultsDirError,
+        prepare_out_dir,
+        run_protocol,
+    )
+    from pegexp.experiment.schema import ProtocolError, load_protocol
+
+    # Everything is checked before anything is written.
+    try:
+        proto = load_protocol(protocol)
+    except ProtocolError as err:
+        fail(str(err))
+    n_workers = _parse_workers(workers)
+    try:
+        path = prepare_out_dir(proto, out_dir, fresh=fresh)
+    except ResultsDirError as err:
+        fail(str(err))
+
+    console = Console()
+    show = _RichProgress(console) if console.is_terminal else _PlainProgress()
+    try:
+        summary = run_protocol(
+            proto,
+            path,
+            workers=n_workers,
+            fresh=fresh,
+            progress=show,
+            protocol_file=protocol,
+        )
+    except JobFailed as err:
+        show.close()
+        click.echo(
+            f"pegexp: error: trial {err.job.index} failed ({err}); "
+            f"finished trials are kept in {path}",
+            err=True,
+        )
+        if err.__cause__ is not None:
+            traceback.print_exception(err.__cause__, file=sys.stderr)
+        sys.exit(1)
+    show.close()
+    for line in _summary_lines(summary):
+        click.echo(line)
+    again = ["pegexp", "run", protocol, "--out", str(path)]
+    if workers is not None:
+        again += ["--workers", workers]
+    if summary.interrupted:
+        click.echo(
+            f"interrupted: the {summary.done} finished trials are kept; "
+            f"to continue, run: {shlex.join(again)}"
+        )
+        sys.exit(130)
+    click.echo(f"next: pegexp report {shlex.quote(str(path))}")
 
 
 @main.command()

@@ -1,0 +1,287 @@
+"""The protocol reader: every class of bad input, the shipped protocols, the canonical form."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import tomllib
+import typing
+from pathlib import Path
+from typing import Literal
+
+import pytest
+
+from pegexp._config import ConfigError, param, section
+from pegexp.experiment.protocol import ConditionConfig, Protocol, default_conditions
+from pegexp.experiment.schema import (
+    ProtocolError,
+    canonical_json,
+    from_dict,
+    load_protocol,
+    protocol_sha256,
+    to_toml,
+)
+
+PROTOCOLS = Path(__file__).resolve().parents[2] / "protocols"
+
+
+def write(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def load_error(path: Path) -> str:
+    with pytest.raises(ProtocolError) as info:
+        load_protocol(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}: ")
+    return message[len(f"{path}: ") :]
+
+
+BAD = [
+    ("unknown top-level key", 'nmae = "x"', "nmae: unknown key"),
+    ("unknown nested key", "[geometry]\nhole_diam_mm = 3", "geometry.hole_diam_mm: unknown key"),
+    (
+        "unknown condition key",
+        '[conditions.a]\npolicy = "fixed"\nalfa = 1',
+        "conditions.a.alfa: unknown key",
+    ),
+    (
+        "string for a number",
+        '[geometry]\nhole_diameter_mm = "abc"',
+        "geometry.hole_diameter_mm: expected a number, got 'abc'",
+    ),
+    ("bool for a number", "[geometry]\nfriction = true", "geometry.friction: expected a number"),
+    ("bool for an int", "[design]\nruns = true", "design.runs: expected an integer, got True"),
+    ("float for an int", "[design]\nruns = 2.5", "design.runs: expected an integer, got 2.5"),
+    ("int for a bool", "[design]\nshuffle = 1", "design.shuffle: expected true or false, got 1"),
+    ("number for a string", "name = 3", "name: expected a string, got 3"),
+    ("not finite", "[geometry]\nfriction = nan", "geometry.friction: expected a finite number"),
+    (
+        "below lo",
+        "[design]\nruns = 0",
+        "design.runs: expected an integer in [1, 10000], got 0",
+    ),
+    ("above hi", "[geometry]\nfriction = 2.5", "geometry.friction: expected a number in [0, 2]"),
+    (
+        "at an open lo",
+        "[uncertainty]\nsigma_e_mm = 0",
+        "uncertainty.sigma_e_mm: expected a number > 0, got 0.0",
+    ),
+    ("below lo only", "seed = -1", "seed: expected an integer >= 0, got -1"),
+    (
+        "array length",
+        "[scene]\nhole_position_mm = [1, 2]",
+        "scene.hole_position_mm: expected 3 values, got 2",
+    ),
+    (
+        "array element type",
+        '[design]\noffsets_x_mm = [0, "a"]',
+        "design.offsets_x_mm[1]: expected a number, got 'a'",
+    ),
+    (
+        "nested array element",
+        "[trajectory]\nwaypoints_mm = [[0, 0], [0, 0, 0]]",
+        "trajectory.waypoints_mm[0]: expected 3 values, got 2",
+    ),
+    ("scalar for a table", "geometry = 3", "geometry: expected a table, got 3"),
+    ("table for a scalar", "[design.runs]\nx = 1", "design.runs: expected an integer, got a table"),
+    ("scalar for an array", "[design]\noffsets_x_mm = 5", "design.offsets_x_mm: expected an array"),
+    (
+        "bad condition name",
+        '[conditions."a b"]\npolicy = "fixed"',
+        "conditions.a b: names start with a letter",
+    ),
+    (
+        "inconsistent geometry",
+        "[geometry]\nhole_diameter_mm = 8",
+        "geometry.hole_diameter_mm: must exceed geometry.peg_diameter_mm",
+    ),
+    (
+        "inconsistent condition",
+        '[conditions.x]\npolicy = "uncertainty"',
+        "conditions.x.operator: policy 'uncertainty' shares control and needs an operator",
+    ),
+    ("no conditions", "[conditions]", "conditions: needs at least one condition"),
+    ("no offsets", "[design]\noffsets_x_mm = []", "design.offsets_x_mm: needs at least one offset"),
+    (
+        "bad choice",
+        '[design]\noffset_z = "uniform"',
+        "design.offset_z: expected 'normal' or 'zero'",
+    ),
+    ("bad name", 'name = "a/b"', "name: must be a non-empty folder name"),
+    (
+        "check with an indexed key",
+        "[trajectory]\nwaypoints_mm = [[0, 0, 1], [0, 0, 2]]",
+        "trajectory.waypoints_mm: the last waypoint must be the goal",
+    ),
+    ("syntax error", "[geometry\nfriction = 0.3", "invalid TOML: "),
+]
+
+
+@pytest.mark.parametrize(("text", "expected"), [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_bad_input_is_one_line_naming_file_and_key(tmp_path: Path, text: str, expected: str):
+    assert load_error(write(tmp_path, text)).startswith(expected)
+
+
+def test_syntax_error_gives_tomllib_line_number(tmp_path: Path):
+    message = load_error(write(tmp_path, 'name = "x"\nseed = 1\nruns = = 3\n'))
+    assert re.search(r"invalid TOML: .*\(at line 3, column \d+\)$", message)
+
+
+@pytest.mark.parametrize("kind", ["missing", "folder", "binary"])
+def test_unreadable_files(tmp_path: Path, kind: str):
+    if kind == "missing":
+        path, expected = tmp_path / "nope.toml", "no such file"
+    elif kind == "folder":
+        path, expected = tmp_path, "is a folder, expected a TOML file"
+    else:
+        path, expected = tmp_path / "b.toml", "not UTF-8 text"
+        path.write_bytes(b'name = "\xff"\n')
+    assert load_error(path).startswith(expected)
+
+
+def test_inner_sections_are_checked_before_outer(tmp_path: Path):
+    # Both geometry.check() and Protocol.check() would fail: the inner one speaks.
+    text = 'name = ""\n[geometry]\nhole_diameter_mm = 8'
+    assert load_error(write(tmp_path, text)).startswith("geometry.hole_diameter_mm")
+
+
+def test_structure_errors_come_before_meaning_errors(tmp_path: Path):
+    text = "[geometry]\nhole_diameter_mm = 8\n[scene]\nd_e_mode = 3"
+    assert load_error(write(tmp_path, text)).startswith("scene.d_e_mode: expected a string")
+
+
+def test_ints_accepted_for_floats(tmp_path: Path):
+    p = load_protocol(write(tmp_path, "[geometry]\nhole_diameter_mm = 13"))
+    assert p.geometry.hole_diameter_mm == 13.0
+    assert isinstance(p.geometry.hole_diameter_mm, float)
+
+
+def test_conditions_default_when_absent_exact_when_present(tmp_path: Path):
+    assert load_protocol(write(tmp_path, 'name = "a"')).conditions == default_conditions()
+    p = load_protocol(write(tmp_path, '[conditions.teleop]\nalpha = 0.0\noperator = "expert"'))
+    assert p.conditions == {"teleop": ConditionConfig(alpha=0.0, operator="expert")}
+
+
+def test_empty_file_is_the_default_protocol(tmp_path: Path):
+    assert load_protocol(write(tmp_path, "")) == Protocol()
+
+
+def test_paper_protocol_spells_out_the_defaults():
+    # protocols/paper.toml is the documented copy of the dataclass defaults: a
+    # default changed in code must be changed (with its source) in the file too.
+    paper = load_protocol(PROTOCOLS / "paper.toml")
+    assert dataclasses.replace(paper, description=Protocol().description) == Protocol()
+
+
+def _field_paths(cls: type, prefix: str = "") -> set[str]:
+    paths = set()
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        if dataclasses.is_dataclass(tp):
+            paths |= _field_paths(tp, f"{prefix}{f.name}.")
+        elif typing.get_origin(tp) is dict:
+            for name in default_conditions():
+                paths |= _field_paths(typing.get_args(tp)[1], f"{prefix}{f.name}.{name}.")
+        else:
+            paths.add(prefix + f.name)
+    return paths
+
+
+def _data_paths(data: dict, prefix: str = "") -> set[str]:
+    paths = set()
+    for key, value in data.items():
+        if isinstance(value, dict):
+            paths |= _data_paths(value, f"{prefix}{key}.")
+        else:
+            paths.add(prefix + key)
+    return paths
+
+
+def test_paper_protocol_writes_every_field_with_a_source_comment():
+    text = (PROTOCOLS / "paper.toml").read_text(encoding="utf-8")
+    assert _data_paths(tomllib.loads(text)) == _field_paths(Protocol)
+    for line in text.splitlines():
+        stripped = line.strip()
+        if stripped and not stripped.startswith(("#", "[", "]")):
+            assert "#" in stripped, f"no source comment: {line!r}"
+
+
+def test_smoke_protocol_is_the_paper_cut_down():
+    smoke = load_protocol(PROTOCOLS / "smoke.toml")
+    paper = load_protocol(PROTOCOLS / "paper.toml")
+    assert smoke.name == "smoke"
+    assert len(smoke.conditions) * len(smoke.design.offsets_x_mm) * smoke.design.runs == 4
+    same = dataclasses.replace(smoke, name=paper.name, description=paper.description)
+    assert same == dataclasses.replace(paper, design=smoke.design)
+
+
+@pytest.mark.parametrize("name", ["paper.toml", "smoke.toml"])
+def test_canonical_toml_round_trips(tmp_path: Path, name: str):
+    p = load_protocol(PROTOCOLS / name)
+    q = load_protocol(write(tmp_path, to_toml(p)))
+    assert q == p
+    assert protocol_sha256(q) == protocol_sha256(p)
+    assert canonical_json(q) == canonical_json(p)
+
+
+def test_hash_ignores_comments_and_explicit_defaults_but_not_values(tmp_path: Path):
+    base = protocol_sha256(load_protocol(write(tmp_path, 'name = "a"')))
+    friction = Protocol().geometry.friction
+    commented = write(tmp_path, f'# hi\nname = "a"  # why\n[geometry]\nfriction = {friction}\n')
+    assert protocol_sha256(load_protocol(commented)) == base
+    changed = write(tmp_path, f'name = "a"\n[geometry]\nfriction = {friction + 0.01}\n')
+    assert protocol_sha256(load_protocol(changed)) != base
+
+
+def test_hash_depends_on_condition_order(tmp_path: Path):
+    # Condition order fixes the trial numbering, so it is part of the protocol.
+    a = '[conditions.x]\n[conditions.y]\nalpha = 0.5\noperator = "expert"\n'
+    b = '[conditions.y]\nalpha = 0.5\noperator = "expert"\n[conditions.x]\n'
+    ha = protocol_sha256(load_protocol(write(tmp_path, a, "a.toml")))
+    hb = protocol_sha256(load_protocol(write(tmp_path, b, "b.toml")))
+    assert ha != hb
+
+
+# A dataclass tree of its own: the reader is generic, not tied to Protocol.
+
+
+@dataclasses.dataclass(frozen=True)
+class _Inner:
+    mode: Literal["a", "b"] = param("a")
+    gains: tuple[float, float] = param((1.0, 2.0), lo=0.0)
+
+    def check(self) -> None:
+        if self.gains[0] > self.gains[1]:
+            raise ConfigError("gains[0]", "must not exceed gains[1]")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Outer:
+    count: int = param(1, lo=1)
+    inner: _Inner = section(_Inner)
+    items: dict[str, _Inner] = dataclasses.field(default_factory=dict)
+
+
+@pytest.mark.parametrize(
+    ("data", "expected"),
+    [
+        ({"inner": {"mode": "c"}}, "top.inner.mode: expected one of 'a', 'b', got 'c'"),
+        ({"inner": {"gains": [1.0, -1.0]}}, "top.inner.gains[1]: expected a number >= 0"),
+        ({"items": {"k": {"gains": [3, 2]}}}, "top.items.k.gains[0]: must not exceed gains[1]"),
+        ({"count": 0}, "top.count: expected an integer >= 1, got 0"),
+    ],
+)
+def test_from_dict_generic_errors(data: dict, expected: str):
+    with pytest.raises(ConfigError) as info:
+        from_dict(_Outer, data, "top")
+    assert str(info.value) == expected or str(info.value).startswith(expected)
+
+
+def test_from_dict_builds_nested_values():
+    obj = from_dict(_Outer, {"count": 2, "items": {"k": {"mode": "b", "gains": [0, 1]}}})
+    assert obj == _Outer(count=2, items={"k": _Inner(mode="b", gains=(0.0, 1.0))})
