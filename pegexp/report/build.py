@@ -1,0 +1,280 @@
+"""``build_report``: from a results folder to summary.csv, Table III and the figures in it."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from pegexp.experiment.records import Trace
+from pegexp.report._atomic import atomic_path, write_text
+from pegexp.report.figures import (
+    AlphaPanel,
+    PathPanel,
+    plot_fig7,
+    plot_fig9,
+    plot_fig10,
+    plot_fig11,
+    save_figure,
+)
+from pegexp.report.folder import ResultsFolder, load_results
+from pegexp.report.stats import Tolerance, format_mm, summarize
+from pegexp.report.table3 import (
+    condition_results,
+    table3_frame,
+    table3_latex,
+    table3_markdown,
+)
+
+# Sec. V: the typical time history (Fig. 10) is at 20 mm, the 3D paths (Fig. 11) at 0 and 30 mm
+FIG10_OFFSET_MM = 20.0
+FIG11_OFFSETS_MM = (0.0, 30.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class SkippedFigure:
+    name: str
+    reason: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Report:
+    """What ``build_report`` computed and wrote (``files`` in the order written)."""
+
+    results_dir: Path
+    protocol_name: str
+    summary: pd.DataFrame
+    table3: pd.DataFrame
+    table3_markdown: str
+    tolerances: dict[str, Tolerance]
+    files: tuple[Path, ...]
+    skipped: tuple[SkippedFigure, ...]
+
+
+def build_report(results_dir: Path, progress: Callable[[str], None] | None = None) -> Report:
+    """Read ``results_dir`` only, write summary.csv, table3.md/.tex and figures/ into it.
+
+    ``progress`` receives one short line per step. Raises
+    :class:`pegexp.report.folder.ReportError` for a folder that cannot be read.
+    """
+    say = progress or (lambda _line: None)
+    folder = load_results(Path(results_dir))
+    conditions = folder.conditions
+    summary = summarize(folder.trials, conditions)
+    results = condition_results(summary, folder.trials, conditions)
+    frame = table3_frame(results)
+    markdown = table3_markdown(frame, _table_caption(folder))
+    files: list[Path] = []
+
+    say("writing summary.csv and Table III")
+    with atomic_path(folder.path / "summary.csv") as tmp:
+        summary.to_csv(tmp, index=False, float_format="%.6g")
+    files.append(folder.path / "summary.csv")
+    files.append(write_text(folder.path / "table3.md", markdown))
+    files.append(
+        write_text(folder.path / "table3.tex", table3_latex(results, _table_caption(folder)))
+    )
+
+    tolerances = {r.condition: r.tolerance for r in results}
+    skipped: list[SkippedFigure] = []
+    figures_dir = folder.path / "figures"
+    makers: list[tuple[str, Callable[[ResultsFolder], Any]]] = [
+        ("fig9", lambda f: _fig9(f, summary, tolerances)),
+        ("fig10", _fig10),
+        ("fig11", _fig11),
+        ("fig7", _fig7),
+    ]
+    for name, make in makers:
+        say(f"drawing {name}")
+        made = make(folder)
+        if isinstance(made, str):
+            skipped.append(SkippedFigure(name, made))
+            continue
+        files += save_figure(made, figures_dir / name)
+    return Report(
+        results_dir=folder.path,
+        protocol_name=folder.protocol_name,
+        summary=summary,
+        table3=frame,
+        table3_markdown=markdown,
+        tolerances=tolerances,
+        files=tuple(files),
+        skipped=tuple(skipped),
+    )
+
+
+def _table_caption(folder: ResultsFolder) -> str:
+    sha = str(folder.run.get("protocol_sha256", ""))[:12]
+    where = f"protocol '{folder.protocol_name}'" + (f" (sha256 {sha}…)" if sha else "")
+    return (
+        f"Table III, reproduced in simulation ({where}) beside the paper's values. "
+        "Tolerance: the lateral goal error where the success rate first falls below 50 %, "
+        "linearly interpolated between tested offsets; times over all inserted trials "
+        "of all offsets."
+    )
+
+
+def _what(folder: ResultsFolder) -> str:
+    return f"simulated: protocol '{folder.protocol_name}'"
+
+
+def _fig9(folder: ResultsFolder, summary: pd.DataFrame, tolerances: dict[str, Tolerance]) -> Any:
+    return plot_fig9(
+        summary,
+        tolerances=tolerances,
+        title=f"Fig. 9 reproduction, {_what(folder)}, {len(folder.trials)} trials",
+    )
+
+
+def shared_condition(folder: ResultsFolder) -> str | None:
+    """The condition Fig. 10 and 11 show: 'shared', else the first filtered sharing condition."""
+    conditions = folder.conditions
+    if "shared" in conditions:
+        return "shared"
+    settings = folder.condition_settings
+    sharing = [c for c in conditions if _shares_control(settings.get(c, {}))]
+    filtered = [
+        c
+        for c in sharing
+        if _number(settings[c], "filter_time_constant_s") > 0
+        and _number(settings[c], "filter_on_at_s") == 0
+    ]
+    return (filtered or sharing or [None])[0]
+
+
+def pick_trial(
+    folder: ResultsFolder, condition: str, target_mm: float, prefer_success: bool = True
+) -> tuple[pd.Series, Trace] | None:
+    """A trial of ``condition`` at the offset nearest ``target_mm`` that has a trace.
+
+    Among trials at that offset an inserted one comes first (if ``prefer_success``),
+    then the lowest trial index; a farther offset is used only when no trace is nearer.
+    """
+    rows = folder.trials[folder.trials["condition"] == condition].copy()
+    rows["_distance"] = (rows["offset_x_mm"] - target_mm).abs()
+    rows["_failed"] = ~rows["success"] if prefer_success else False
+    for _, row in rows.sort_values(["_distance", "_failed", "trial"]).iterrows():
+        trace = folder.load_trace(int(row["trial"]))
+        if trace is not None:
+            return row, trace
+    return None
+
+
+def _fig10(folder: ResultsFolder) -> Any:
+    condition = shared_condition(folder)
+    if condition is None:
+        return "no shared-control condition in this folder"
+    picked = pick_trial(folder, condition, FIG10_OFFSET_MM)
+    if picked is None:
+        return f"no trace in traces/ for condition '{condition}'"
+    row, trace = picked
+    return plot_fig10(
+        trace,
+        completion_time_s=float(row["completion_time_s"]) if row["success"] else math.nan,
+        title=(
+            f"Fig. 10 reproduction, {_what(folder)}, condition '{condition}'\n{_trial_text(row)}"
+        ),
+    )
+
+
+def _fig11(folder: ResultsFolder) -> Any:
+    condition = shared_condition(folder)
+    if condition is None:
+        return "no shared-control condition in this folder"
+    panels: list[PathPanel] = []
+    seen_offsets: set[float] = set()
+    for letter, target in zip("ab", FIG11_OFFSETS_MM, strict=True):
+        picked = pick_trial(folder, condition, target)
+        if picked is None:
+            return f"no trace in traces/ for condition '{condition}'"
+        row, trace = picked
+        if float(row["offset_x_mm"]) in seen_offsets:
+            continue
+        seen_offsets.add(float(row["offset_x_mm"]))
+        panels.append(PathPanel(f"{letter}) {_trial_text(row)}", trace))
+    return plot_fig11(
+        panels, title=f"Fig. 11 reproduction, {_what(folder)}, condition '{condition}'"
+    )
+
+
+def _fig7(folder: ResultsFolder) -> Any:
+    settings = folder.condition_settings
+    present = folder.conditions
+    sharing = [c for c in present if _shares_control(settings.get(c, {}))]
+    chattering = [
+        c
+        for c in sharing
+        if _number(settings[c], "filter_time_constant_s") == 0
+        or _number(settings[c], "filter_on_at_s") > 0
+    ]
+    if not chattering:
+        return (
+            "no shared-control condition with filter_time_constant_s = 0 or "
+            "filter_on_at_s > 0 (a protocol like protocols/chattering.toml makes them)"
+        )
+    filtered = [c for c in sharing if c not in chattering and _filtered(settings[c])]
+    # chattering needs |q_h - q_m| large (Sec. III-C), so the largest offset tested
+    target = float(folder.trials["offset_x_mm"].max())
+    panels = []
+    for condition in [c for c in sharing if c in chattering or c in filtered]:
+        picked = pick_trial(folder, condition, target, prefer_success=False)
+        if picked is None:
+            continue
+        row, trace = picked
+        xi = _number(settings[condition], "filter_time_constant_s")
+        on_at = _number(settings[condition], "filter_on_at_s")
+        if xi == 0:
+            filter_text = "unfiltered (ξ = 0)"
+        elif on_at > 0:
+            filter_text = f"ξ = {xi:g} s from t = {on_at:g} s"
+        else:
+            filter_text = f"filtered (ξ = {xi:g} s)"
+        panels.append(
+            AlphaPanel(
+                title=f"'{condition}': {filter_text}; {_trial_text(row)}",
+                t_s=trace["t_s"],
+                alpha=trace["alpha"],
+                filter_on_at_s=on_at if xi > 0 else 0.0,
+            )
+        )
+    if not panels:
+        return f"no trace in traces/ for condition(s) {', '.join(chattering)}"
+    return plot_fig7(
+        panels, title=f"Fig. 7 reproduction, {_what(folder)}: α with and without the filter"
+    )
+
+
+def _trial_text(row: pd.Series) -> str:
+    offset_x = format_mm(float(row["offset_x_mm"]))
+    parts = [f"trial {int(row['trial'])}", rf"$\Delta_{{e_x}}$ = {offset_x} mm"]
+    if "offset_z_mm" in row and math.isfinite(float(row["offset_z_mm"])):
+        parts.append(rf"$\Delta_{{e_z}}$ = {float(row['offset_z_mm']):+.1f} mm")
+    if row["success"]:
+        parts.append(f"inserted at {float(row['completion_time_s']):.2f} s")
+    else:
+        parts.append(str(row["outcome"]))
+    return ", ".join(parts)
+
+
+def _shares_control(setting: dict[str, Any]) -> bool:
+    return str(setting.get("operator", "none")) != "none" and (
+        setting.get("policy") != "fixed" or _number(setting, "alpha") < 1
+    )
+
+
+def _filtered(setting: dict[str, Any]) -> bool:
+    return (
+        _number(setting, "filter_time_constant_s") > 0 and _number(setting, "filter_on_at_s") == 0
+    )
+
+
+def _number(setting: dict[str, Any], key: str) -> float:
+    """A numeric setting, NaN when absent (so every comparison with it is false)."""
+    try:
+        return float(setting[key])
+    except (KeyError, TypeError, ValueError):
+        return math.nan
