@@ -193,7 +193,55 @@ def run(protocol: str, out_dir: str | None, workers: str | None, fresh: bool) ->
 @click.argument("results_dir", required=False, type=click.Path(file_okay=False))
 def report(results_dir: str | None) -> None:
     """Tables and figures from a results folder (default: the newest under results/)."""
-    fail("'report' is not built yet (issue 5)")
+    import math
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.table import Table
+    from rich.text import Text
+
+    from pegexp.report import ReportError, build_report, newest_results_dir
+
+    try:
+        folder = Path(results_dir) if results_dir else newest_results_dir(Path("results"))
+        result = build_report(folder)
+    except ReportError as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(f"cannot write the report: {exc}")
+    console = Console(highlight=False)
+    summary = Table(title=Text(f"{result.results_dir}: per condition and offset"))
+    for column in ("condition", "Δ_ex (mm)", "inserted", "95 % Wilson", "time (s)"):
+        summary.add_column(column, justify="left" if column == "condition" else "right")
+    for row in result.summary.itertuples(index=False):
+        time_s = "—" if math.isnan(row.time_mean_s) else f"{row.time_mean_s:.2f}"
+        if not math.isnan(row.time_std_s):
+            time_s += f" ± {row.time_std_s:.2f}"
+        summary.add_row(
+            Text(str(row.condition)),
+            f"{row.offset_x_mm:g}",
+            f"{row.successes}/{row.n} ({row.success_rate:.0%})",
+            f"{row.ci_low:.2f}–{row.ci_high:.2f}",
+            time_s,
+        )
+    console.print(summary)
+    frame = result.table3
+    table3 = Table(title="Table III: simulated (paper's value)")
+    table3.add_column("condition")
+    for quantity, units in zip(frame["quantity"], frame["units"], strict=True):
+        table3.add_column(Text(f"{quantity} ({units})" if units else quantity), justify="right")
+    for column in frame.columns:
+        if column.endswith(" (sim)"):
+            condition = column.removesuffix(" (sim)")
+            paper = frame[f"{condition} (paper)"]
+            cells = [f"{sim} ({ref})" for sim, ref in zip(frame[column], paper, strict=True)]
+            table3.add_row(Text(condition), *map(Text, cells))
+    console.print(table3)
+    console.print("Wrote:")
+    for path in result.files:
+        console.print(Text(f"  {path}"))
+    for skipped in result.skipped:
+        console.print(Text(f"Skipped {skipped.name}: {skipped.reason}"))
 
 
 @main.group("tune-haptics")
