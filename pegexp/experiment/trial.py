@@ -22,6 +22,8 @@ from pegexp.control.policies import make_policy
 from pegexp.control.trajectory import MachineTrajectory
 from pegexp.experiment.protocol import ConditionConfig, Protocol
 from pegexp.experiment.records import TRACE_FIELDS, Trace, TrialResult
+from pegexp.operator import make_operator
+from pegexp.sim.camera import WristCamera
 from pegexp.sim.outcome import OutcomeJudge
 from pegexp.sim.world import HOME_RAD, PhysicalWorld, VirtualWorld
 
@@ -59,11 +61,12 @@ def run_trial(
     tick_s = 1.0 / rates.high_level_hz
     step_s = tick_s / substeps
     policy = make_condition_policy(cond, protocol.uncertainty.sigma_e_mm * MM)
-    operator = None
+    rng = np.random.default_rng(seed)
+    operator, camera = None, None
     if cond.operator != "none":
-        from pegexp.operator import make_operator  # the shared condition's human
-
-        operator = make_operator(protocol, cond.operator, np.random.default_rng(seed))
+        operator = make_operator(protocol.operator, cond.operator, trajectory, rng)
+        camera = WristCamera(protocol.operator.camera, hole_true, rng)
+    frame_steps = max(1, round(rates.physics_hz / protocol.operator.camera.frame_rate_hz))
     obstacle = PlateObstacle(
         surface_z_m=float(hole_nominal[2]),
         hole_center_xy_m=(float(hole_nominal[0]), float(hole_nominal[1])),
@@ -83,7 +86,7 @@ def run_trial(
             raise ValueError(f"the trajectory's start {start} is out of the arm's reach")
         virtual.reset(theta0)
         with PhysicalWorld(geometry, protocol.robot, hole_true, step_s, theta0) as physical:
-            q_h = start.copy() if operator is None else operator.reset(start, trajectory)
+            q_h = start.copy() if operator is None else operator.reset(start)
             q_h_dot = np.zeros(3)
             alpha = policy.step(virtual.distance_to_nominal(theta0), tick_s, 0.0)
             f_h = np.zeros(3)
@@ -97,23 +100,26 @@ def run_trial(
                     alpha = policy.step(virtual.distance_to_nominal(virtual.theta_ik), tick_s, t)
                 q_ref = alpha * q_m + (1.0 - alpha) * q_h
                 path, rates_path = virtual.step(q_ref)
-                tip, _ = physical.tip_state()
+                tip, _, _ = physical.tip_state()
                 _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, virtual, f_h, contact_force)
                 for i in range(substeps):
                     ts = t + (i + 1) * step_s
                     physical.step(path[i], rates_path[i])
+                    tip, tip_vel, axis = physical.tip_state()
                     if operator is not None:
+                        step_index = k * substeps + i + 1
+                        if step_index % frame_steps == 0:
+                            operator.perceive(camera.observe(ts, tip, axis))
                         q_m_now = trajectory.position(ts)
                         f_h = haptic_force(alpha, q_h, q_h_dot, q_m_now, obstacle, protocol.haptics)
-                        q_h, q_h_dot = operator.step(step_s, ts, f_h, physical)
-                    tip, tip_vel = physical.tip_state()
+                        q_h, q_h_dot = operator.step(step_s, ts, f_h)
                     points = physical.client.getContactPoints(physical.arm, physical.plate)
-                    contact_force = sum(pt[9] for pt in points)
                     outcome = judge.update(ts, tip, float(np.linalg.norm(tip_vel)), points)
+                    contact_force = judge.force_n
                     if outcome is not None:
                         break
                 k += 1
-            tip, _ = physical.tip_state()
+            tip, _, _ = physical.tip_state()
             if k < n_ticks:
                 _record(
                     trace,

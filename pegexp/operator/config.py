@@ -1,12 +1,75 @@
-"""Configuration of the synthetic operator (hand, device, perception, profiles)."""
+"""Configuration of the synthetic operator: hand and device, camera, profiles.
+
+Profiles are named sets of human-performance figures. Each trial draws its
+operator's own values around the profile's (the person differs from run to
+run) with the trial's Generator.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 
-from pegexp._config import param
+from pegexp._config import ConfigError, param, section
+from pegexp.sim.camera import CameraConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class HandConfig:
+    # Hand-on-handle impedance fitted in Sci. Rep. 5:18004 (2015): M 0.55 kg, B 6.5 N s/m,
+    # K 135 N/m; the device's own moving mass is lumped into M.
+    mass_kg: float = param(0.55, lo=0.0, lo_open=True, doc="Sci. Rep. 5:18004 (2015)")
+    damping_n_s_per_m: float = param(6.5, lo=0.0, doc="Sci. Rep. 5:18004 (2015)")
+    stiffness_n_per_m: float = param(135.0, lo=0.0, lo_open=True, doc="Sci. Rep. 5:18004 (2015)")
+    workspace_mm: float = param(
+        400.0, lo=10.0, doc="half-width of the device workspace mapped to robot space"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class ProfileConfig:
+    visual_delay_s: float = param(0.2, lo=0.0, hi=2.0, doc="simple visual reaction ~0.2 s")
+    visual_delay_sd_s: float = param(0.03, lo=0.0, doc="run-to-run spread of the delay")
+    plan_lag_s: float = param(0.0, lo=0.0, doc="lag behind the familiar machine plan")
+    fitts_a_s: float = param(0.1, lo=0.0, doc="Fitts' law intercept, MT = a + b log2(D/W + 1)")
+    fitts_b_s_per_bit: float = param(0.12, lo=0.0, doc="Fitts' law slope (~0.1-0.15 s/bit)")
+    motor_noise_fraction: float = param(
+        0.06, lo=0.0, hi=1.0, doc="signal-dependent endpoint noise (Harris & Wolpert 1998)"
+    )
+    tremor_mm: float = param(0.1, lo=0.0, doc="physiological tremor amplitude (std)")
+    tolerance_mm: float = param(1.5, lo=0.0, lo_open=True, doc="misalignment judged acceptable")
+    hover_gap_mm: float = param(6.0, lo=0.0, doc="clearance kept above the plate while aligning")
+    descent_speed_mm_per_s: float = param(40.0, lo=1.0, doc="comfortable insertion speed")
+    speed_sd_fraction: float = param(0.15, lo=0.0, hi=1.0, doc="run-to-run spread of speeds")
+
+
+EXPERT = ProfileConfig()
+NOVICE = ProfileConfig(
+    visual_delay_s=0.3,
+    visual_delay_sd_s=0.05,
+    plan_lag_s=0.2,
+    fitts_b_s_per_bit=0.2,
+    motor_noise_fraction=0.12,
+    tremor_mm=0.2,
+    tolerance_mm=2.0,
+    hover_gap_mm=10.0,
+    descent_speed_mm_per_s=25.0,
+    speed_sd_fraction=0.3,
+)
 
 
 @dataclasses.dataclass(frozen=True)
 class OperatorConfig:
     profile: str = param("expert", doc="default profile for conditions that name none")
+    hand: HandConfig = section(HandConfig)
+    camera: CameraConfig = section(CameraConfig)
+    expert: ProfileConfig = section(lambda: EXPERT)
+    novice: ProfileConfig = section(lambda: NOVICE)
+
+    def check(self) -> None:
+        if self.profile not in ("expert", "novice"):
+            raise ConfigError("profile", f"expected 'expert' or 'novice', got {self.profile!r}")
+
+    def profile_named(self, name: str) -> ProfileConfig:
+        if name not in ("expert", "novice"):
+            raise ConfigError("profile", f"expected 'expert' or 'novice', got {name!r}")
+        return getattr(self, name)

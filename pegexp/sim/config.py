@@ -74,14 +74,14 @@ class RobotConfig:
         doc="physical arm joint stiffness; tip ~1.5 kN/m lateral, 5.5 kN/m vertical",
     )
     joint_damping_nms_per_rad: tuple[float, ...] = param(
-        (24.5, 25.0, 11.0, 2.8, 2.3, 0.32), doc="about critical at the goal pose"
+        (25.0, 27.0, 12.0, 4.0, 3.2, 0.95), doc="about critical at the goal pose"
     )
     filter_stiffness_nm_per_rad: tuple[float, ...] = param(
-        (220.0, 240.0, 70.0, 12.0, 8.0, 0.5),
+        (220.0, 270.0, 80.0, 26.0, 15.0, 4.0),
         doc="dynamics filter K (Fig. 5): ~30 rad/s on the arm's inertia at the goal pose",
     )
     filter_damping_nms_per_rad: tuple[float, ...] = param(
-        (15.0, 16.0, 4.5, 0.8, 0.5, 0.03),
+        (15.0, 18.0, 5.3, 1.8, 1.0, 0.27),
         doc="dynamics filter damping (Fig. 5): about critical at the goal pose",
     )
     ik_damping: float = param(

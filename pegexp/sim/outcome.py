@@ -7,6 +7,11 @@
   for the blocked time.
 * ``timeout``: neither by the time limit.
 
+Forces are judged as a force sensor would report them: through a first-order
+low-pass of ``FORCE_TIME_CONSTANT_S``. Rigid contact resolves an impact in a
+single 1 ms step, so the raw normal force of a touch-down at a few cm/s spikes
+to tens of newtons for one step; the pressing that fails a trial is sustained.
+
 Nothing here looks at the goal error or at what was commanded.
 """
 
@@ -20,6 +25,7 @@ from pegexp.sim.config import GeometryConfig, OutcomeConfig
 
 STILL_M_PER_S = 0.005  # a tip slower than this is "not moving"
 FACE_TOLERANCE_M = 3e-4  # contact points this close to the top face belong to it
+FORCE_TIME_CONSTANT_S = 0.02  # a 8 Hz force-sensor bandwidth
 
 
 class OutcomeJudge:
@@ -35,6 +41,9 @@ class OutcomeJudge:
         self.outcome: str | None = None
         self.time_s = math.nan
         self.peak_force_n = 0.0
+        self.force_n = 0.0  # low-passed total normal force
+        self.face_force_n = 0.0  # low-passed normal force on the top face
+        self._last_t_s = 0.0
         self.max_penetration_m = 0.0
 
     def face_force(self, contact_points) -> float:
@@ -59,13 +68,17 @@ class OutcomeJudge:
             total += pt[9]
             if -pt[8] > self.max_penetration_m:
                 self.max_penetration_m = -pt[8]
-        self.peak_force_n = max(self.peak_force_n, total)
+        face = self.face_force(contact_points) if contact_points else 0.0
+        keep = math.exp(-(t_s - self._last_t_s) / FORCE_TIME_CONSTANT_S)
+        self._last_t_s = t_s
+        self.force_n = total + (self.force_n - total) * keep
+        self.face_force_n = face + (self.face_force_n - face) * keep
+        self.peak_force_n = max(self.peak_force_n, self.force_n)
         dx, dy = tip_m[0] - self.hole[0], tip_m[1] - self.hole[1]
         in_bore = dx * dx + dy * dy < self.bore_radius_m**2
         if in_bore and tip_m[2] <= self.hole[2] - self.depth_m:
             return self._end("inserted", t_s)
-        face = self.face_force(contact_points) if contact_points else 0.0
-        if face > self.cfg.collision_force_n:
+        if self.face_force_n > self.cfg.collision_force_n:
             return self._end("collision", t_s)
         if face > 0.0 and tip_speed_m_per_s < STILL_M_PER_S:
             if self.blocked_since_s is None:

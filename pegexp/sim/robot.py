@@ -26,6 +26,11 @@ JOINTS = 6
 
 # Estimated link masses, kg (MICO total about 4.6 kg with gripper; ours carries a peg).
 LINK_MASS_KG = (0.75, 0.99, 0.45, 0.43, 0.43, 0.50)
+# Reflected rotor inertia of each joint's motor through its gearbox ("armature"), kg m^2,
+# estimated as rotor ~2e-6 kg m^2 times a ~100:1 reduction squared. PyBullet has no armature,
+# so it is added to the link's inertia, isotropically (a tensor with only izz raised would be
+# invalid; the joint axis, each link frame's z, is what matters).
+ARMATURE_KG_M2 = (0.02, 0.02, 0.01, 0.004, 0.004, 0.004)
 # Estimated link radii for the rod inertias, m; the hand (link 6) is wide.
 LINK_RADIUS_M = (0.035, 0.035, 0.035, 0.03, 0.03, 0.045)
 # Estimated joint ranges, rad (None: continuous).
@@ -116,12 +121,14 @@ def mico_urdf(geometry: GeometryConfig) -> str:
         length = max(float(np.linalg.norm(segment)), 0.04)
         com = segment / 2
         mass = LINK_MASS_KG[i]
-        inertia = _rod_inertia(mass, length, LINK_RADIUS_M[i])
+        ixx, iyy, izz = _rod_inertia(mass, length, LINK_RADIUS_M[i])
+        armature = ARMATURE_KG_M2[i]
+        inertia = (ixx + armature, iyy + armature, izz + armature)
         parts.append(f'<link name="link{i + 1}">{_inertial(mass, com, inertia)}</link>')
         limit = JOINT_LIMITS_RAD[i]
         kind = "continuous" if limit is None else "revolute"
         bounds = "" if limit is None else f'lower="{limit[0]:.15g}" upper="{limit[1]:.15g}" '
-        limit_xml = f'<limit {bounds}effort="30" velocity="1.0"/>'
+        limit_xml = f'<limit {bounds}effort="1000" velocity="100"/>'
         parts.append(
             f'<joint name="joint{i + 1}" type="{kind}"><parent link="{parent}"/>'
             f'<child link="link{i + 1}"/>'

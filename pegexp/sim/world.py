@@ -258,12 +258,15 @@ class PhysicalWorld(Simulator):
         )
         self.client.stepSimulation()
 
-    def tip_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Physical tip position (3,), m, and velocity (3,), m/s."""
+    def tip_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Physical tip position (3,), m, velocity (3,), m/s, and peg axis (3,), unit."""
         state = self.client.getLinkState(
             self.arm, TIP_LINK, computeLinkVelocity=1, computeForwardKinematics=1
         )
-        return np.array(state[4]), np.array(state[6])
+        x, y, z, w = state[5]
+        # Third column of the rotation matrix of quaternion (x, y, z, w).
+        axis = np.array((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
+        return np.array(state[4]), np.array(state[6]), axis
 
     def contacts(self) -> tuple[float, float]:
         """Total normal contact force peg-plate, N, and deepest penetration, m (>= 0)."""

@@ -1,0 +1,69 @@
+"""The wrist camera: the only way the operator sees the real hole.
+
+The camera is fixed to the physical tool, looking along the peg toward its
+tip. It sees the true hole only while the hole lies inside its field of view,
+a cone of ``half_angle_deg`` and ``range_mm`` with its apex ``offset_mm``
+behind the tip on the peg axis. What it reports is what the image shows: the
+hole's position relative to the peg tip (lateral misalignment and the gap
+between tip and plate), with noise that grows with the viewing distance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from pegexp._config import param
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraConfig:
+    half_angle_deg: float = param(25.0, lo=1.0, hi=89.0, doc="wrist camera half field of view")
+    range_mm: float = param(300.0, lo=10.0, doc="farthest distance at which the hole is discerned")
+    offset_mm: float = param(80.0, lo=0.0, doc="camera behind the peg tip along the peg axis")
+    frame_rate_hz: float = param(30.0, lo=1.0, hi=1000.0, doc="camera frames per second")
+    noise_fraction: float = param(
+        0.01, lo=0.0, hi=0.5, doc="position noise std per metre of viewing distance"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Percept:
+    """One camera frame as the operator will see it.
+
+    ``hole_from_tip_m``: (3,) the true hole centre (top surface) minus the peg tip,
+    noisy, m; None when the hole is outside the field of view.
+    """
+
+    t_s: float
+    hole_from_tip_m: np.ndarray | None
+
+
+class WristCamera:
+    """Turns the physical tool pose into percepts; knows the true hole, reveals it only in view."""
+
+    def __init__(self, cfg: CameraConfig, hole_true_m: np.ndarray, rng: np.random.Generator):
+        self.cfg = cfg
+        self._hole = np.asarray(hole_true_m, dtype=float)
+        self._rng = rng
+        self._cos_half = math.cos(math.radians(cfg.half_angle_deg))
+        self._range_m = cfg.range_mm / 1000
+
+    def in_view(self, tip_m: np.ndarray, axis: np.ndarray) -> bool:
+        """Whether the hole centre lies inside the camera's cone (axis: peg direction, unit)."""
+        camera = tip_m - axis * (self.cfg.offset_mm / 1000)
+        ray = self._hole - camera
+        distance = float(np.linalg.norm(ray))
+        if distance > self._range_m or distance < 1e-9:
+            return False
+        return float(ray @ axis) >= self._cos_half * distance
+
+    def observe(self, t_s: float, tip_m: np.ndarray, axis: np.ndarray) -> Percept:
+        if not self.in_view(tip_m, axis):
+            return Percept(t_s, None)
+        camera = tip_m - axis * (self.cfg.offset_mm / 1000)
+        sigma = self.cfg.noise_fraction * float(np.linalg.norm(self._hole - camera))
+        seen = self._hole - tip_m + self._rng.normal(0.0, sigma, 3)
+        return Percept(t_s, seen)
