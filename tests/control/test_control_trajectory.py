@@ -1,0 +1,134 @@
+"""The machine trajectory q_m(t): Sec. II-B, Fig. 3, Table I."""
+
+import timeit
+
+import numpy as np
+import pytest
+
+from pegexp.control import MachineTrajectory
+from pegexp.control.config import TrajectoryConfig
+
+V_MAX = 0.2  # Table I
+A_MAX = 2.0  # Table I
+GOAL_M = np.array([0.4, 0.0, -0.025])
+DT_S = 1e-3
+# Finite differences of a tabulated profile: allow a few parts per million.
+SLACK = 1e-5
+
+DEFAULT = MachineTrajectory.from_config(TrajectoryConfig(), GOAL_M)
+
+# Waypoints in m covering a single line, a sharp corner, a gentle bend, a tiny
+# hop and the default path.
+CASES = {
+    "line": [(0.0, 0.0, 0.1), (0.0, 0.0, 0.0)],
+    "hop": [(0.0, 0.0, 0.002), (0.0, 0.0, 0.0)],
+    "right_angle": [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.1, 0.1, 0.0)],
+    "hairpin": [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.0, 0.01, 0.0)],
+    "bend": [(0.0, 0.0, 0.3), (0.2, 0.05, 0.25), (0.3, 0.0, 0.1), (0.3, 0.0, 0.0)],
+}
+
+
+@pytest.fixture(scope="module", params=[*CASES, "default"])
+def trajectory(request):
+    if request.param == "default":
+        return DEFAULT
+    return MachineTrajectory.from_waypoints(np.array(CASES[request.param]), V_MAX, A_MAX)
+
+
+def _sampled(traj):
+    t = np.arange(-0.05, traj.duration_s + 0.05, DT_S)
+    return t, traj.position(t), traj.velocity(t)
+
+
+def test_speed_and_total_acceleration_within_table_i(trajectory):
+    _, pos, vel = _sampled(trajectory)
+    speed = np.linalg.norm(vel, axis=1)
+    accel = np.linalg.norm(np.diff(vel, axis=0), axis=1) / DT_S
+    assert speed.max() <= V_MAX * (1 + SLACK)
+    assert accel.max() <= A_MAX * (1 + SLACK)
+    # The velocity is the derivative of the position.
+    np.testing.assert_allclose(np.diff(pos, axis=0) / DT_S, (vel[1:] + vel[:-1]) / 2, atol=2e-4)
+
+
+def test_at_rest_at_both_ends_and_exactly_at_the_goal(trajectory):
+    wp = trajectory.waypoints_m
+    end = trajectory.duration_s
+    for t in (-1.0, 0.0):
+        np.testing.assert_array_equal(trajectory.position(t), wp[0])
+        np.testing.assert_array_equal(trajectory.velocity(t), np.zeros(3))
+    for t in (end, end + 1.0):
+        np.testing.assert_array_equal(trajectory.position(t), wp[-1])
+        np.testing.assert_array_equal(trajectory.velocity(t), np.zeros(3))
+    # Speed rises from and falls to zero no faster than a_max allows.
+    assert np.linalg.norm(trajectory.velocity(0.01)) <= A_MAX * 0.01 * (1 + SLACK)
+    assert np.linalg.norm(trajectory.velocity(end - 0.01)) <= A_MAX * 0.01 * (1 + SLACK)
+    np.testing.assert_array_equal(trajectory.position(np.array([end]))[0], wp[-1])
+
+
+def test_passes_near_every_waypoint(trajectory):
+    dense = trajectory.path_points_m(20000)
+    _, sampled, _ = _sampled(trajectory)
+    for w in trajectory.waypoints_m:
+        assert np.min(np.linalg.norm(dense - w, axis=1)) <= trajectory.corner_tolerance_m + 1e-6
+        # Sampled at 1 ms, q_m is at most v_max * 1 ms / 2 farther.
+        gap = np.min(np.linalg.norm(sampled - w, axis=1))
+        assert gap <= trajectory.corner_tolerance_m + V_MAX * DT_S / 2
+
+
+def test_scalar_and_vector_evaluation_agree(trajectory):
+    t = np.linspace(-0.1, trajectory.duration_s + 0.1, 37)
+    np.testing.assert_allclose(
+        trajectory.position(t), np.array([trajectory.position(float(x)) for x in t])
+    )
+    np.testing.assert_allclose(
+        trajectory.velocity(t), np.array([trajectory.velocity(x) for x in t])
+    )
+    assert trajectory.position(np.float64(0.3)).shape == (3,)
+
+
+def test_straight_line_is_the_trapezoidal_profile():
+    traj = MachineTrajectory.from_waypoints(np.array(CASES["line"]), V_MAX, A_MAX)
+    # 0.1 s to reach 0.2 m/s over 10 mm, cruise 80 mm, 0.1 s to stop: 0.6 s.
+    assert traj.duration_s == pytest.approx(0.6, abs=1e-4)
+    assert traj.path_length_m == pytest.approx(0.1)
+    np.testing.assert_allclose(traj.velocity(0.3), [0.0, 0.0, -V_MAX], atol=1e-9)
+    # Linear interpolation of a 0.5 ms table: within a dt^2 / 8 = 6e-8 m.
+    np.testing.assert_allclose(
+        traj.position(0.05), [0.0, 0.0, 0.1 - 0.5 * A_MAX * 0.05**2], atol=1e-7
+    )
+
+
+def test_default_trajectory_matches_the_paper_duration():
+    # Table III: autonomous completion 4.52 +/- 0.18 s.
+    assert DEFAULT.duration_s == pytest.approx(4.52, abs=0.1)
+    np.testing.assert_array_equal(DEFAULT.position(DEFAULT.duration_s), GOAL_M)
+    np.testing.assert_allclose(DEFAULT.waypoints_m[0] - GOAL_M, [-0.24, -0.3, 0.28])
+
+
+def test_default_trajectory_ends_with_a_vertical_descent_onto_the_goal():
+    t = np.arange(DEFAULT.duration_s - 0.4, DEFAULT.duration_s, DT_S)
+    rel = DEFAULT.position(t) - GOAL_M
+    # The last 0.4 s lie on the hole axis, descending.
+    np.testing.assert_allclose(rel[:, :2], 0.0, atol=1e-12)
+    assert rel[0, 2] > 0.04
+    assert np.all(np.diff(rel[:, 2]) < 0.0)
+
+
+@pytest.mark.parametrize(
+    ("waypoints", "match"),
+    [
+        ([(0.0, 0.0, 0.0)], "shape"),
+        ([(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)], "coincide"),
+        ([(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.0, 0.0, 0.0)], "reverses"),
+        ([(0.0, 0.0, np.nan), (0.1, 0.0, 0.0)], "finite"),
+    ],
+)
+def test_bad_waypoints_are_refused(waypoints, match):
+    with pytest.raises(ValueError, match=match):
+        MachineTrajectory.from_waypoints(np.array(waypoints), V_MAX, A_MAX)
+
+
+def test_position_is_cheap_for_a_scalar_time():
+    # Called at 1 kHz in the simulation: a table lookup, no solving.
+    per_call_s = min(timeit.repeat(lambda: DEFAULT.position(1.234), number=2000, repeat=5)) / 2000
+    assert per_call_s < 50e-6
