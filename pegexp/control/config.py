@@ -12,7 +12,7 @@ from pegexp._config import ConfigError, param
 # Table I's limits the path is 0.877 m long and takes 4.52 s, the paper's
 # autonomous completion time (Table III: 4.52 +/- 0.18 s).
 DEFAULT_WAYPOINTS_MM = (
-    (-240.0, -300.0, 280.0),
+    (-240.0, -190.0, 280.0),
     (-230.0, 70.0, 290.0),
     (-90.0, 150.0, 250.0),
     (0.0, 60.0, 170.0),
@@ -28,6 +28,15 @@ class TrajectoryConfig:
 
     max_speed_m_per_s: float = param(0.2, lo=0.0, lo_open=True, doc="Table I")
     max_acceleration_m_per_s2: float = param(2.0, lo=0.0, lo_open=True, doc="Table I")
+    approach_speed_m_per_s: float = param(
+        0.05,
+        lo=0.0,
+        lo_open=True,
+        doc="final approach speed; calibrated: autonomous completion std 0.18 s ~ sigma_e / v",
+    )
+    approach_length_mm: float = param(
+        60.0, lo=0.0, doc="length of the final approach, ending at the goal (Sec. II-B)"
+    )
     waypoints_mm: tuple[tuple[float, float, float], ...] = param(
         DEFAULT_WAYPOINTS_MM, doc="relative to q_hat_d; last must be (0, 0, 0) (Sec. II-B, Fig. 3)"
     )

@@ -106,6 +106,8 @@ class MachineTrajectory:
         corner_tolerance_m: float = 0.003,
         path_step_m: float = 1e-4,
         table_step_s: float = 5e-4,
+        approach_speed_m_per_s: float | None = None,
+        approach_length_m: float = 0.0,
     ) -> None:
         wp = np.array(waypoints_m, dtype=float)
         if wp.ndim != 2 or wp.shape[1] != 3 or wp.shape[0] < 2:
@@ -126,6 +128,9 @@ class MachineTrajectory:
         self.max_speed_m_per_s = float(max_speed_m_per_s)
         self.max_acceleration_m_per_s2 = float(max_acceleration_m_per_s2)
         self.corner_tolerance_m = float(corner_tolerance_m)
+        # An optional slower final approach: speed capped over the path's last stretch.
+        self.approach_speed_m_per_s = approach_speed_m_per_s
+        self.approach_length_m = float(approach_length_m)
 
         self._segments = _segments(wp, self.corner_tolerance_m)
         self._arc_tables = [self._arc_table(c) for c in self._segments]
@@ -183,7 +188,14 @@ class MachineTrajectory:
         cfg.check()
         goal = np.asarray(goal_m, dtype=float).reshape(3)
         waypoints = goal + np.asarray(cfg.waypoints_mm, dtype=float) * _MM
-        return cls(waypoints, cfg.max_speed_m_per_s, cfg.max_acceleration_m_per_s2, **options)
+        return cls(
+            waypoints,
+            cfg.max_speed_m_per_s,
+            cfg.max_acceleration_m_per_s2,
+            approach_speed_m_per_s=cfg.approach_speed_m_per_s,
+            approach_length_m=cfg.approach_length_mm * _MM,
+            **options,
+        )
 
     @property
     def start_m(self) -> np.ndarray:
@@ -298,6 +310,9 @@ class MachineTrajectory:
         kappa = np.maximum(curvature[1:], curvature[:-1]).tolist()
         with np.errstate(divide="ignore"):
             v2_cap = np.minimum(self.max_speed_m_per_s**2, a_max / curvature)
+        if self.approach_speed_m_per_s is not None:
+            final = s >= s[-1] - self.approach_length_m
+            v2_cap[final] = np.minimum(v2_cap[final], self.approach_speed_m_per_s**2)
         v2_cap[0] = v2_cap[-1] = 0.0
         cap = v2_cap.tolist()
         n = len(cap)

@@ -38,6 +38,9 @@ class ProfileConfig:
     tremor_mm: float = param(0.1, lo=0.0, doc="physiological tremor amplitude (std)")
     tolerance_mm: float = param(1.5, lo=0.0, lo_open=True, doc="misalignment judged acceptable")
     hover_gap_mm: float = param(6.0, lo=0.0, doc="clearance kept above the plate while aligning")
+    caution_gap_mm: float = param(
+        40.0, lo=0.0, doc="plate this near and the hole not seen aligned: stop and look"
+    )
     descent_speed_mm_per_s: float = param(40.0, lo=1.0, doc="comfortable insertion speed")
     speed_sd_fraction: float = param(0.15, lo=0.0, hi=1.0, doc="run-to-run spread of speeds")
 
@@ -52,6 +55,7 @@ NOVICE = ProfileConfig(
     tremor_mm=0.2,
     tolerance_mm=2.0,
     hover_gap_mm=10.0,
+    caution_gap_mm=60.0,
     descent_speed_mm_per_s=25.0,
     speed_sd_fraction=0.3,
 )

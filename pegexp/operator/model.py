@@ -62,6 +62,7 @@ class SyntheticOperator:
         self.fitts_b = profile.fitts_b_s_per_bit * max(0.3, 1.0 + spread * rng.standard_normal())
         self.tolerance_m = profile.tolerance_mm * MM
         self.hover_m = profile.hover_gap_mm * MM
+        self.caution_m = profile.caution_gap_mm * MM
         self.mode = "follow"
         self._inbox: deque[Percept] = deque()
         self._seen: Percept | None = None  # newest percept that has arrived
@@ -115,17 +116,18 @@ class SyntheticOperator:
 
     def _decide(self, t_s: float) -> None:
         seen = self._seen
-        if seen is None or seen.hole_from_tip_m is None:
+        if seen is None or seen.gap_m is None:
             return
         if self._move is not None or t_s < self._next_look_s:
             return
-        hole = seen.hole_from_tip_m  # hole minus tip, as seen
-        lateral = hole[:2]
-        misalignment = float(np.hypot(*lateral))
-        gap = -float(hole[2])  # tip height above the plate surface
+        gap = seen.gap_m  # tip height above the plate, as seen
+        hole = seen.hole_from_tip_m  # hole minus tip, as seen; None out of view
+        lateral = np.zeros(2) if hole is None else hole[:2]
+        misalignment = math.inf if hole is None else float(np.hypot(*lateral))
         if self.mode == "follow":
-            if misalignment <= self.tolerance_m:
-                return  # the machine is on target: let it lead
+            if misalignment <= self.tolerance_m or gap > self.caution_m:
+                return  # on target, or the plate still far: let the machine lead
+            # The hole is off, or the plate is near and the hole not yet seen: take over.
             self.mode = "align"
         stuck = misalignment > BORE_CLEARANCE_MM * MM and gap < STUCK_GAP_MM * MM
         if self.mode == "descend" and stuck:
@@ -139,14 +141,16 @@ class SyntheticOperator:
                 self.mode = "descend"
             else:
                 correction = np.array([lateral[0], lateral[1], self.hover_m - gap])
-                self._start_move(t_s, correction, self._fitts_s(float(np.linalg.norm(correction))))
+                distance = float(np.linalg.norm(correction))
+                if distance > 0.5 * self.tolerance_m:
+                    self._start_move(t_s, correction, self._fitts_s(distance))
                 return
         if self.mode == "descend":
             if misalignment > self.tolerance_m and gap > STUCK_GAP_MM * MM:
                 self.mode = "align"
                 return
             # Lower the peg into the hole and on through it, at a comfortable speed.
-            push = gap + 15 * MM
+            push = max(gap, 0.0) + 15 * MM
             down = np.array([lateral[0], lateral[1], -push])
             self._start_move(t_s, down, push / self.speed_m_per_s)
 

@@ -21,7 +21,7 @@ from pegexp._config import param
 @dataclasses.dataclass(frozen=True)
 class CameraConfig:
     half_angle_deg: float = param(25.0, lo=1.0, hi=89.0, doc="wrist camera half field of view")
-    range_mm: float = param(300.0, lo=10.0, doc="farthest distance at which the hole is discerned")
+    range_mm: float = param(160.0, lo=10.0, doc="farthest distance at which the hole is discerned")
     offset_mm: float = param(80.0, lo=0.0, doc="camera behind the peg tip along the peg axis")
     frame_rate_hz: float = param(30.0, lo=1.0, hi=1000.0, doc="camera frames per second")
     noise_fraction: float = param(
@@ -34,11 +34,13 @@ class Percept:
     """One camera frame as the operator will see it.
 
     ``hole_from_tip_m``: (3,) the true hole centre (top surface) minus the peg tip,
-    noisy, m; None when the hole is outside the field of view.
+    noisy, m; None when the hole is outside the field of view. ``gap_m``: the
+    tip's height above the plate it sees below it, noisy, m; None beyond range.
     """
 
     t_s: float
     hole_from_tip_m: np.ndarray | None
+    gap_m: float | None = None
 
 
 class WristCamera:
@@ -61,9 +63,16 @@ class WristCamera:
         return float(ray @ axis) >= self._cos_half * distance
 
     def observe(self, t_s: float, tip_m: np.ndarray, axis: np.ndarray) -> Percept:
-        if not self.in_view(tip_m, axis):
-            return Percept(t_s, None)
         camera = tip_m - axis * (self.cfg.offset_mm / 1000)
+        # The plate fills the image below the tool: its distance is seen once within range.
+        plate_distance = float(camera[2] - self._hole[2])
+        gap = None
+        if 0.0 < plate_distance <= self._range_m:
+            gap = float(tip_m[2] - self._hole[2]) + self._rng.normal(
+                0.0, self.cfg.noise_fraction * plate_distance
+            )
+        if not self.in_view(tip_m, axis):
+            return Percept(t_s, None, gap)
         sigma = self.cfg.noise_fraction * float(np.linalg.norm(self._hole - camera))
         seen = self._hole - tip_m + self._rng.normal(0.0, sigma, 3)
-        return Percept(t_s, seen)
+        return Percept(t_s, seen, gap)
