@@ -140,7 +140,8 @@ class SyntheticOperator:
             if misalignment <= self.tolerance_m and gap <= self.hover_m + 5 * MM:
                 self.mode = "descend"
             else:
-                correction = np.array([lateral[0], lateral[1], self.hover_m - gap])
+                # While aligning it never lowers the hand: only lifts to keep the hover gap.
+                correction = np.array([lateral[0], lateral[1], max(0.0, self.hover_m - gap)])
                 distance = float(np.linalg.norm(correction))
                 if distance > 0.5 * self.tolerance_m:
                     self._start_move(t_s, correction, self._fitts_s(distance))
