@@ -8,9 +8,11 @@ from pegexp._config import ConfigError, param
 
 # Waypoints of the machine's path, relative to the nominal goal q_hat_d, mm
 # (x, y, z; z up): from a raised start to one side, a sweep over the plate and a
-# straight vertical descent of 120 mm onto the hole axis (Sec. II-B, Fig. 3). With
-# Table I's limits the path is 0.877 m long and takes 4.52 s, the paper's
-# autonomous completion time (Table III: 4.52 +/- 0.18 s).
+# straight vertical descent of 120 mm onto the hole axis (Sec. II-B, Fig. 3). The
+# path is 0.767 m long; with Table I's limits and the slower final approach below,
+# q_m takes 4.86 s and passes the nominal surface (25 mm above the goal at the sim's
+# default goal depth) at 4.34 s, so insertion lands near the paper's autonomous
+# completion time (Table III: 4.52 +/- 0.18 s). Without the approach cap: 3.97 s.
 DEFAULT_WAYPOINTS_MM = (
     (-240.0, -190.0, 280.0),
     (-230.0, 70.0, 290.0),

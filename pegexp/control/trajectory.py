@@ -91,6 +91,8 @@ class MachineTrajectory:
     (tangential and centripetal) acceleration. ``corner_tolerance_m``: how far a
     rounded corner may pass from its waypoint. ``path_step_m``: arc-length grid of
     the time law. ``table_step_s``: (at most) the time step of the lookup table.
+    ``approach_speed_m_per_s``, ``approach_length_m``: an optional lower speed cap
+    over the path's last ``approach_length_m`` (None: Table I's limits only).
 
     :meth:`position` and :meth:`velocity` take a float (→ (3,)) or an array of
     times of shape (k,) (→ (k, 3)); before 0 they give the start at rest, after
@@ -120,6 +122,10 @@ class MachineTrajectory:
             ("corner_tolerance_m", corner_tolerance_m),
             ("path_step_m", path_step_m),
             ("table_step_s", table_step_s),
+            (
+                "approach_speed_m_per_s",
+                1.0 if approach_speed_m_per_s is None else approach_speed_m_per_s,
+            ),
         ):
             if not value > 0.0:
                 raise ValueError(f"{name} must be positive, got {value!r}")
@@ -129,7 +135,11 @@ class MachineTrajectory:
         self.max_acceleration_m_per_s2 = float(max_acceleration_m_per_s2)
         self.corner_tolerance_m = float(corner_tolerance_m)
         # An optional slower final approach: speed capped over the path's last stretch.
-        self.approach_speed_m_per_s = approach_speed_m_per_s
+        if not approach_length_m >= 0.0:
+            raise ValueError(f"approach_length_m must be >= 0, got {approach_length_m!r}")
+        self.approach_speed_m_per_s = (
+            None if approach_speed_m_per_s is None else float(approach_speed_m_per_s)
+        )
         self.approach_length_m = float(approach_length_m)
 
         self._segments = _segments(wp, self.corner_tolerance_m)

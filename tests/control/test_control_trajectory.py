@@ -46,8 +46,11 @@ def test_speed_and_total_acceleration_within_table_i(trajectory):
     accel = np.linalg.norm(np.diff(vel, axis=0), axis=1) / DT_S
     assert speed.max() <= V_MAX * (1 + SLACK)
     assert accel.max() <= A_MAX * (1 + SLACK)
-    # The velocity is the derivative of the position.
-    np.testing.assert_allclose(np.diff(pos, axis=0) / DT_S, (vel[1:] + vel[:-1]) / 2, atol=2e-4)
+    # The velocity is the derivative of the position (the trapezoid rule errs by up to
+    # a_max dt / 4 where the acceleration jumps).
+    np.testing.assert_allclose(
+        np.diff(pos, axis=0) / DT_S, (vel[1:] + vel[:-1]) / 2, atol=A_MAX * DT_S / 4 + 1e-5
+    )
 
 
 def test_at_rest_at_both_ends_and_exactly_at_the_goal(trajectory):
@@ -98,20 +101,50 @@ def test_straight_line_is_the_trapezoidal_profile():
     )
 
 
-def test_default_trajectory_matches_the_paper_duration():
-    # Table III: autonomous completion 4.52 +/- 0.18 s.
-    assert DEFAULT.duration_s == pytest.approx(4.52, abs=0.1)
+def test_default_trajectory_takes_about_the_paper_completion_time():
+    # Table III: autonomous completion 4.52 +/- 0.18 s. A trial completes at insertion,
+    # somewhat before q_m reaches the goal depth, so q_m may run a few tenths longer.
+    assert 4.3 <= DEFAULT.duration_s <= 5.0
     np.testing.assert_array_equal(DEFAULT.position(DEFAULT.duration_s), GOAL_M)
-    np.testing.assert_allclose(DEFAULT.waypoints_m[0] - GOAL_M, [-0.24, -0.3, 0.28])
+    expected_m = GOAL_M + np.array(TrajectoryConfig().waypoints_mm) * 1e-3
+    np.testing.assert_allclose(DEFAULT.waypoints_m, expected_m)
+
+
+@pytest.mark.parametrize("approach_speed", [0.05, 0.1])
+def test_final_approach_speed_cap(approach_speed):
+    line = np.array(CASES["line"])
+    traj = MachineTrajectory.from_waypoints(
+        line, V_MAX, A_MAX, approach_speed_m_per_s=approach_speed, approach_length_m=0.04
+    )
+    _, pos, vel = _sampled(traj)
+    speed = np.linalg.norm(vel, axis=1)
+    # (1 mm past the start of the stretch, clear of the interpolation across it)
+    assert speed[pos[:, 2] < 0.039].max() <= approach_speed * (1 + SLACK)
+    assert speed.max() == pytest.approx(V_MAX)
+    assert np.linalg.norm(np.diff(vel, axis=0), axis=1).max() / DT_S <= A_MAX * (1 + SLACK)
+    # Speed up to v_max, cruise, slow to the cap by 60 mm, cruise 40 mm, stop.
+    v_a, d_up, d_down = (
+        approach_speed,
+        V_MAX**2 / (2 * A_MAX),
+        (V_MAX**2 - approach_speed**2) / (2 * A_MAX),
+    )
+    expected = (
+        V_MAX / A_MAX
+        + (0.06 - d_up - d_down) / V_MAX
+        + (V_MAX - v_a) / A_MAX
+        + (0.04 - v_a**2 / (2 * A_MAX)) / v_a
+        + v_a / A_MAX
+    )
+    assert traj.duration_s == pytest.approx(expected, abs=2e-3)
 
 
 def test_default_trajectory_ends_with_a_vertical_descent_onto_the_goal():
-    t = np.arange(DEFAULT.duration_s - 0.4, DEFAULT.duration_s, DT_S)
-    rel = DEFAULT.position(t) - GOAL_M
-    # The last 0.4 s lie on the hole axis, descending.
-    np.testing.assert_allclose(rel[:, :2], 0.0, atol=1e-12)
-    assert rel[0, 2] > 0.04
-    assert np.all(np.diff(rel[:, 2]) < 0.0)
+    rel = DEFAULT.position(np.arange(0.0, DEFAULT.duration_s, DT_S)) - GOAL_M
+    # Once within 40 mm of the goal, q_m stays on the hole axis and only descends.
+    last = rel[np.argmax(np.linalg.norm(rel, axis=1) <= 0.04) :]
+    np.testing.assert_allclose(last[:, :2], 0.0, atol=1e-12)
+    assert np.all(np.diff(last[:, 2]) < 0.0)
+    assert last[0, 2] == pytest.approx(0.04, abs=V_MAX * DT_S)
 
 
 @pytest.mark.parametrize(
