@@ -93,11 +93,16 @@ def plot_fig9(
         rows = summary[summary["condition"] == condition]
         x = rows["offset_x_mm"].to_numpy(dtype=float) + dodge * (i - (len(conditions) - 1) / 2)
         rate = rows["success_rate"].to_numpy(dtype=float) * 100
-        err = np.vstack(
-            [
-                rate - rows["ci_low"].to_numpy(dtype=float) * 100,
-                rows["ci_high"].to_numpy(dtype=float) * 100 - rate,
-            ]
+        # Wilson bounds round to a hair inside the rate at 0 % and 100 %: clip at 0.
+        err = np.clip(
+            np.vstack(
+                [
+                    rate - rows["ci_low"].to_numpy(dtype=float) * 100,
+                    rows["ci_high"].to_numpy(dtype=float) * 100 - rate,
+                ]
+            ),
+            0.0,
+            None,
         )
         colour = colours[condition]
         ax_rate.errorbar(x, rate, yerr=err, color=colour, marker="o", capsize=3, label=condition)
