@@ -42,9 +42,19 @@ def _mp_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
 
 
-def _ignore_sigint() -> None:
+def _init_worker(parent_pid: int) -> None:
     # Ctrl-C goes to the whole process group; only the parent decides what stops.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A parent killed with -9 cannot shut its pool down: have the kernel end the
+    # workers with it (Linux), else they would wait on the call queue forever.
+    if sys.platform == "linux":
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
 
 
 def _timed(fn: Callable[[J], R], job: J) -> tuple[R, float]:
@@ -84,7 +94,10 @@ def execute(
         return
     call = functools.partial(_timed, fn)
     pool = cf.ProcessPoolExecutor(
-        max_workers=min(workers, len(jobs)), mp_context=_mp_context(), initializer=_ignore_sigint
+        max_workers=min(workers, len(jobs)),
+        mp_context=_mp_context(),
+        initializer=_init_worker,
+        initargs=(os.getpid(),),
     )
     pending = iter(jobs)
     running: dict[cf.Future, J] = {}

@@ -1,0 +1,298 @@
+"""``pegexp run``: bad input, foreign folders, interrupts and resume, end to end.
+
+Fast tests replace the trial function by the fake of ``tests/experiment/
+trial_fakes.py``; the end-to-end ones run the real smoke protocol.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from pegexp.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "protocols" / "smoke.toml"
+FAKES_DIR = ROOT / "tests" / "experiment"
+sys.path.insert(0, str(FAKES_DIR))
+import trial_fakes  # noqa: E402
+
+HAVE_TRIAL = importlib.util.find_spec("pegexp.experiment.trial") is not None
+needs_trial = pytest.mark.skipif(not HAVE_TRIAL, reason="pegexp.experiment.trial not there yet")
+
+SMALL = """\
+name = "small"
+[design]
+offsets_x_mm = [0.0, 5.0, 20.0]
+runs = 4
+"""
+
+
+@pytest.fixture
+def fake_trial(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the runner's default trial function the fake (workers fork and inherit it)."""
+    module = types.ModuleType("pegexp.experiment.trial")
+    module.run_trial = trial_fakes.fake_trial
+    monkeypatch.setitem(sys.modules, "pegexp.experiment.trial", module)
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(main, ["run", *args])
+
+
+def one_line_error(result, expected: str) -> None:
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("pegexp: error: ")
+    assert expected in lines[0], lines[0]
+    assert "Traceback" not in result.output
+    assert result.stdout == ""
+
+
+BAD_FILES = [
+    ("syntax", "[design\nruns = 3", "invalid TOML: ", "(at line 1, column"),
+    ("unknown key", "[design]\nrunz = 3", "design.runz: unknown key", ""),
+    ("wrong type", '[geometry]\nhole_diameter_mm = "abc"', "expected a number, got 'abc'", ""),
+    ("out of range", "[design]\nruns = 0", "design.runs: expected an integer in [1, 10000]", ""),
+    ("inconsistent", "[geometry]\nhole_diameter_mm = 5", "must exceed geometry.peg_diameter", ""),
+]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected", "also"), [b[1:] for b in BAD_FILES], ids=[b[0] for b in BAD_FILES]
+)
+def test_bad_protocol_file(tmp_path: Path, text: str, expected: str, also: str):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    result = invoke(str(path), "--out", str(out))
+    one_line_error(result, f"{path}: ")
+    assert expected in result.stderr and also in result.stderr
+    assert not out.exists()
+
+
+def test_missing_protocol_file(tmp_path: Path):
+    result = invoke(str(tmp_path / "nope.toml"), "--out", str(tmp_path / "out"))
+    one_line_error(result, f"{tmp_path / 'nope.toml'}: no such file")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("workers", ["0", "-2", "abc", "1.5"])
+def test_bad_workers(tmp_path: Path, workers: str):
+    result = invoke(str(SMOKE), "--out", str(tmp_path / "out"), "--workers", workers)
+    one_line_error(result, f"--workers: expected a positive integer, got {workers!r}")
+    assert not (tmp_path / "out").exists()
+
+
+def test_out_is_a_file(tmp_path: Path):
+    (tmp_path / "f").write_text("")
+    one_line_error(invoke(str(SMOKE), "--out", str(tmp_path / "f")), "is not a folder")
+
+
+def small_protocol(tmp_path: Path, text: str = SMALL) -> Path:
+    path = tmp_path / "small.toml"
+    path.write_text(text)
+    return path
+
+
+def test_run_prints_summary_and_report_hint(tmp_path: Path, fake_trial: None):
+    out = tmp_path / "out"
+    result = invoke(str(small_protocol(tmp_path)), "--out", str(out), "--workers", "2")
+    assert result.exit_code == 0, result.output
+    assert "24 of 24 trials done" in result.stdout
+    assert "autonomous" in result.stdout and "12/12" in result.stdout
+    assert result.stdout.rstrip().endswith(f"next: pegexp report {out}")
+    assert "[24/24]" in result.stdout  # plain progress lines: not a terminal
+    assert (out / "trials.csv").is_file()
+
+
+def test_foreign_folder_refused_then_fresh(tmp_path: Path, fake_trial: None):
+    out = tmp_path / "out"
+    assert invoke(str(small_protocol(tmp_path)), "--out", str(out)).exit_code == 0
+    other = small_protocol(tmp_path, SMALL.replace("runs = 4", "runs = 2"))
+    before = (out / "trials.csv").read_text()
+    one_line_error(invoke(str(other), "--out", str(out)), "different protocol")
+    assert (out / "trials.csv").read_text() == before
+    result = invoke(str(other), "--out", str(out), "--fresh")
+    assert result.exit_code == 0, result.output
+    assert "12 of 12 trials done" in result.stdout
+
+
+def test_default_out_dir(tmp_path: Path, fake_trial: None, monkeypatch: pytest.MonkeyPatch):
+    protocol = small_protocol(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    result = invoke(str(protocol), "--workers", "1")
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "results" / "small" / "run.json").is_file()
+    assert "next: pegexp report results/small" in result.stdout
+
+
+def test_trial_failure_exits_1_and_keeps_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    module = types.ModuleType("pegexp.experiment.trial")
+    module.run_trial = trial_fakes.failing_trial
+    monkeypatch.setitem(sys.modules, "pegexp.experiment.trial", module)
+    text = SMALL + "shuffle = false\n"
+    result = invoke(str(small_protocol(tmp_path, text)), "--out", str(tmp_path / "o"))
+    assert result.exit_code == 1
+    assert "RuntimeError: simulated trial crash" in result.stderr
+    assert "finished trials are kept" in result.stderr
+    assert (tmp_path / "o" / "trials.csv").read_text().count("\n") > 1
+
+
+# ---------------------------------------------------------------- real processes
+
+SHIM = """\
+import sys, types
+sys.path.insert(0, {fakes!r})
+import trial_fakes
+module = types.ModuleType("pegexp.experiment.trial")
+module.run_trial = trial_fakes.fake_trial
+sys.modules["pegexp.experiment.trial"] = module
+from pegexp.cli import main
+main()
+"""
+
+REAL = "from pegexp.cli import main; main()"
+
+
+def command(code: str, *args: str) -> list[str]:
+    return [sys.executable, "-c", code, "run", *args]
+
+
+def fake_command(tmp_path: Path, *args: str) -> list[str]:
+    shim = tmp_path / "shim.py"
+    shim.write_text(SHIM.format(fakes=str(FAKES_DIR)))
+    return [sys.executable, str(shim), "run", *args]
+
+
+def rows_in(out: Path) -> int:
+    try:
+        con = sqlite3.connect(f"file:{out / 'results.sqlite'}?mode=ro", uri=True, timeout=5)
+        try:
+            return con.execute("SELECT count(*) FROM rows").fetchone()[0]
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return 0
+
+
+def start_and_wait(cmd: list[str], out: Path, rows: int, timeout_s: float, env=None):
+    # Output to files, not pipes: after kill -9 nothing waits on a pipe's EOF.
+    log = out.parent / f"{out.name}.log"
+    with log.open("w") as fh:
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
+    proc.log = log
+    deadline = time.monotonic() + timeout_s
+    while rows_in(out) < rows:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            proc.wait()
+            raise AssertionError(f"run ended or stalled early: {proc.log.read_text()}")
+        time.sleep(0.05)
+    return proc
+
+
+def test_kill_9_then_resume_equals_uninterrupted(tmp_path: Path):
+    protocol = small_protocol(tmp_path)
+    env = {**os.environ, trial_fakes.SLEEP_ENV: "0.1"}
+    out, ref = tmp_path / "killed", tmp_path / "ref"
+    proc = start_and_wait(fake_command(tmp_path, str(protocol), "--out", str(out)), out, 5, 60, env)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert 5 <= rows_in(out) < 24
+    again = subprocess.run(
+        fake_command(tmp_path, str(protocol), "--out", str(out), "--workers", "2"),
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert again.returncode == 0, again.stderr
+    assert "already done" in again.stdout
+    subprocess.run(
+        fake_command(tmp_path, str(protocol), "--out", str(ref), "--workers", "1"), check=True
+    )
+    assert (out / "trials.csv").read_text() == (ref / "trials.csv").read_text()
+
+
+def test_ctrl_c_stops_cleanly_and_says_how_to_continue(tmp_path: Path):
+    protocol = small_protocol(tmp_path)
+    env = {**os.environ, trial_fakes.SLEEP_ENV: "0.1"}
+    out = tmp_path / "out"
+    cmd = fake_command(tmp_path, str(protocol), "--out", str(out), "--workers", "2")
+    proc = start_and_wait(cmd, out, 3, 60, env)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=30)
+    output = proc.log.read_text()
+    assert proc.returncode == 130, output
+    assert "Traceback" not in output
+    assert "to continue, run: pegexp run" in output
+    kept = rows_in(out)
+    assert 3 <= kept < 24
+    assert (out / "trials.csv").read_text().count("\n") == kept + 1
+    assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
+    assert rows_in(out) == 24
+
+
+@pytest.fixture(scope="module")
+def smoke_reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("smoke") / "w1"
+    done = subprocess.run(
+        command(REAL, str(SMOKE), "--out", str(out), "--workers", "1"),
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "next: pegexp report" in done.stdout
+    return out
+
+
+@needs_trial
+def test_smoke_end_to_end(smoke_reference: Path):
+    rows = (smoke_reference / "trials.csv").read_text().splitlines()
+    assert len(rows) == 5
+    assert rows[0].startswith(
+        "trial,condition,offset_x_mm,offset_z_mm,repetition,seed,outcome,success,"
+        "completion_time_s,peak_force_n"
+    )
+    assert len(list((smoke_reference / "traces").glob("*.npz"))) == 4
+
+
+@needs_trial
+def test_smoke_identical_with_two_workers(smoke_reference: Path, tmp_path: Path):
+    out = tmp_path / "w2"
+    subprocess.run(
+        command(REAL, str(SMOKE), "--out", str(out), "--workers", "2"), check=True, cwd=ROOT
+    )
+    assert (out / "trials.csv").read_text() == (smoke_reference / "trials.csv").read_text()
+
+
+@needs_trial
+def test_smoke_kill_9_then_resume(smoke_reference: Path, tmp_path: Path):
+    out = tmp_path / "killed"
+    cmd = command(REAL, str(SMOKE), "--out", str(out), "--workers", "1")
+    proc = start_and_wait(cmd, out, 1, 120)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert rows_in(out) < 4
+    subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
+    assert (out / "trials.csv").read_text() == (smoke_reference / "trials.csv").read_text()
+
+
+def test_help_mentions_options():
+    result = CliRunner().invoke(main, ["run", "--help"])
+    assert result.exit_code == 0
+    for option in ("--out", "--workers", "--fresh"):
+        assert option in result.output
+    assert "PROTOCOL" in result.output
