@@ -167,6 +167,9 @@ class VirtualWorld(Simulator):
             lam2 = (self.ik_damping * min(1.0, 20 * float(np.linalg.norm(error)))) ** 2
             step = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(5), error)
             theta = theta + step
+        else:  # out of iterations: report the error of the angles returned
+            tip, _ = self.tip_pose(theta)
+            error_norm = float(np.linalg.norm(target_m - tip))
         return theta, error_norm
 
     def distance_to_nominal(self, theta: np.ndarray) -> float:
