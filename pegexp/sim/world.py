@@ -270,10 +270,3 @@ class PhysicalWorld(Simulator):
         # Third column of the rotation matrix of quaternion (x, y, z, w).
         axis = np.array((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
         return np.array(state[4]), np.array(state[6]), axis
-
-    def contacts(self) -> tuple[float, float]:
-        """Total normal contact force peg-plate, N, and deepest penetration, m (>= 0)."""
-        points = self.client.getContactPoints(self.arm, self.plate)
-        force = sum(pt[9] for pt in points)
-        depth = max((-pt[8] for pt in points), default=0.0)
-        return force, max(depth, 0.0)
