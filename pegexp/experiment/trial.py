@@ -23,6 +23,7 @@ from pegexp.control.trajectory import MachineTrajectory
 from pegexp.experiment.protocol import ConditionConfig, Protocol
 from pegexp.experiment.records import TRACE_FIELDS, Trace, TrialResult
 from pegexp.operator import make_operator
+from pegexp.operator.model import View
 from pegexp.sim.camera import WristCamera
 from pegexp.sim.outcome import OutcomeJudge
 from pegexp.sim.world import HOME_RAD, PhysicalWorld, VirtualWorld
@@ -73,7 +74,8 @@ def run_trial(
         hole_center_xy_m=(float(hole_nominal[0]), float(hole_nominal[1])),
         opening_radius_m=(geometry.hole_diameter_mm / 2 + geometry.chamfer_width_mm) * MM,
     )
-    judge = OutcomeJudge(protocol.outcome, geometry, hole_true)
+    # Resting still on the plate ends a trial early only when nobody can lift the peg off.
+    judge = OutcomeJudge(protocol.outcome, geometry, hole_true, stop_when_blocked=operator is None)
 
     n_ticks = math.ceil(protocol.outcome.time_limit_s / tick_s) + 1
     trace = {name: np.full((n_ticks, *shape), np.nan) for name, (shape, _) in TRACE_FIELDS.items()}
@@ -100,6 +102,8 @@ def run_trial(
                 if k > 0:
                     alpha = policy.step(virtual.distance_to_nominal(virtual.theta_ik), tick_s, t)
                 q_ref = alpha * q_m + (1.0 - alpha) * q_h
+                if operator is not None:
+                    operator.watch(View(t, q_ref, alpha))
                 path, rates_path = virtual.step(q_ref)
                 tip, _, _ = physical.tip_state()
                 _record(

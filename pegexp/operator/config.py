@@ -39,7 +39,9 @@ class ProfileConfig:
     tolerance_mm: float = param(
         0.7, lo=0.0, lo_open=True, doc="misalignment judged acceptable (bore play is 1 mm)"
     )
-    hover_gap_mm: float = param(3.0, lo=0.0, doc="clearance kept above the plate while aligning")
+    touch_depth_mm: float = param(
+        1.5, lo=0.0, doc="reference set this far below the seen plate: the peg rests lightly on it"
+    )
     caution_gap_mm: float = param(
         40.0, lo=0.0, doc="plate this near and the hole not seen aligned: stop and look"
     )
@@ -47,11 +49,14 @@ class ProfileConfig:
     steering_rate_per_s: float = param(
         3.0, lo=0.0, hi=20.0, doc="visual steering while descending: crossover 2-5 rad/s (McRuer)"
     )
-    hand_to_peg_gain: float = param(
-        0.5,
+    min_share: float = param(
+        0.3,
         lo=0.05,
         hi=1.0,
-        doc="learned peg motion per hand motion near the goal: 1 - alpha, alpha = 1/2 at d_e = 0",
+        doc="least authority 1 - alpha worked with: the hand leads the robot by at most 1/min_share",
+    )
+    press_step_mm: float = param(
+        3.0, lo=0.0, doc="with less authority than min_share, press the reference down this much"
     )
     speed_sd_fraction: float = param(0.15, lo=0.0, hi=1.0, doc="run-to-run spread of speeds")
 
@@ -65,7 +70,7 @@ NOVICE = ProfileConfig(
     motor_noise_fraction=0.12,
     tremor_mm=0.2,
     tolerance_mm=1.2,
-    hover_gap_mm=10.0,
+    touch_depth_mm=3.0,
     caution_gap_mm=60.0,
     descent_speed_mm_per_s=25.0,
     speed_sd_fraction=0.3,

@@ -44,7 +44,6 @@ from pegexp.operator.config import HandConfig, ProfileConfig
 from pegexp.sim.camera import Percept
 
 MM = 1e-3
-BORE_CLEARANCE_MM = 1.0  # what a user learns about the hole: the peg fits with ~1 mm play
 STUCK_GAP_MM = 1.0  # seen gap under which the peg is on the plate
 CHAMFER_SEEN_MM = 5.0  # a peg this near the hole and below the plate level is in its mouth
 TREMOR_TIME_CONSTANT_S = 0.02  # physiological tremor is 8-12 Hz band noise
@@ -52,8 +51,7 @@ SHORTEST_MOVE_S = 0.05
 SETTLE_SPAN_S = 0.1  # the image is judged still when the peg moved < 1 mm over 0.1 s
 SETTLED_SPEED_M_PER_S = 0.01
 MAX_SETTLE_WAIT_S = 0.5  # beyond this a person acts on a moving image anyway
-HOVER_BAND_M = 5 * MM  # the hover gap is a band, not a set point: no chasing of small errors
-INSERT_PUSH_M = 15 * MM  # how far past the plate the descent aims: through the hole
+PUSH_PAST_M = 10 * MM  # the robot pushed this far below a peg that does not move: it is stuck
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,13 +75,29 @@ class Person:
         )
 
 
+@dataclasses.dataclass(frozen=True)
+class View:
+    """One frame of the virtual view (V-REP's display, at the high-level rate).
+
+    ``q_ref_m``: (3,) the virtual robot's tip, m; ``alpha``: where it sits between the
+    operator's own cursor (0) and the machine's plan (1), which the fixture's stiffness
+    also conveys (Eq. 17, the paper's point in Sec. V).
+    """
+
+    t_s: float
+    q_ref_m: np.ndarray
+    alpha: float
+
+
 class Eyes:
-    """Percepts arrive in awareness ``delay_s`` after their frame was taken."""
+    """Camera percepts and virtual views arrive ``delay_s`` after their frame was taken."""
 
     def __init__(self, delay_s: float, memory: int = 8) -> None:
         self.delay_s = delay_s
         self._inbox: deque[Percept] = deque()
+        self._views: deque[View] = deque()
         self.recent: deque[Percept] = deque(maxlen=memory)  # arrived percepts, newest last
+        self.view: View | None = None  # the newest virtual view that has arrived
 
     @property
     def seen(self) -> Percept | None:
@@ -93,19 +107,26 @@ class Eyes:
     def perceive(self, percept: Percept) -> None:
         self._inbox.append(percept)
 
+    def watch(self, view: View) -> None:
+        self._views.append(view)
+
     def update(self, t_s: float) -> Percept | None:
         while self._inbox and self._inbox[0].t_s + self.delay_s <= t_s:
             self.recent.append(self._inbox.popleft())
+        while self._views and self._views[0].t_s + self.delay_s <= t_s:
+            self.view = self._views.popleft()
         return self.seen
 
-    def seen_speed_m_per_s(self, span_s: float) -> float | None:
-        """How fast the hole moves in the image (so the peg over it), over about ``span_s``."""
+    def seen_speed_m_per_s(self, span_s: float, lateral_only: bool = True) -> float | None:
+        """How fast the hole moves in the image (so the peg over it), over about ``span_s``;
+        sideways only, or also toward the camera (the peg going down) when not ``lateral_only``."""
         new = self.seen
         if new is None or new.hole_from_tip_m is None:
             return None
+        axes = 2 if lateral_only else 3
         for old in reversed(self.recent):
             if new.t_s - old.t_s >= span_s and old.hole_from_tip_m is not None:
-                shift = np.linalg.norm(new.hole_from_tip_m[:2] - old.hole_from_tip_m[:2])
+                shift = np.linalg.norm(new.hole_from_tip_m[:axes] - old.hole_from_tip_m[:axes])
                 return float(shift) / (new.t_s - old.t_s)
         return None
 
@@ -243,17 +264,22 @@ class SyntheticOperator:
         self.plan = plan
         self.person = Person.draw(profile, rng)
         self.eyes = Eyes(self.person.delay_s)
+        # The intent is where the operator wants the virtual robot: the reference q_ref.
         self.moves = Submovements(
             profile.fitts_a_s, self.person.fitts_b_s_per_bit, profile.motor_noise_fraction, rng
         )
         self.hand = Hand(hand, profile.tremor_mm, rng, plan.goal_m)
         self.tolerance_m = profile.tolerance_mm * MM
-        self.hover_m = profile.hover_gap_mm * MM
+        self.touch_m = profile.touch_depth_mm * MM
         self.caution_m = profile.caution_gap_mm * MM
-        self.gain = profile.hand_to_peg_gain  # updated from what the camera shows
         self.mode = "follow"
         self._next_look_s = 0.0
-        self._last_aim: tuple[np.ndarray, np.ndarray] | None = None  # (hand move, seen before)
+        self._push_m = 0.0  # how far the current descent pushed the reference down
+        self._press_m = 0.0  # how far below the plate it presses for authority
+        # Where the real plate lies in the virtual view: the robot's reference minus the gap
+        # the camera shows while the peg is off the plate (the real plate is not the nominal).
+        self._plate_z: float | None = None
+        self._last_frame_s = -math.inf
 
     @property
     def submovements(self) -> int:
@@ -263,38 +289,51 @@ class SyntheticOperator:
         """A camera frame; it reaches the operator's awareness after the visual delay."""
         self.eyes.perceive(percept)
 
+    def watch(self, view: View) -> None:
+        """A frame of the virtual view; it too arrives after the visual delay."""
+        self.eyes.watch(view)
+
     def reset(self, q0: np.ndarray) -> np.ndarray:
         self.hand.reset(q0)
         self.moves.hold(q0)
         return self.hand.x.copy()
 
-    def _aim(self, t_s: float, peg_displacement_m: np.ndarray, seen: np.ndarray) -> None:
-        """A submovement meant to move the *peg* by ``peg_displacement_m``, via the learned gain."""
-        hand_move = peg_displacement_m / self.gain
-        self.moves.start(t_s, hand_move, 2 * self.tolerance_m)
-        self._last_aim = (hand_move, seen.copy())
+    def _share(self) -> float:
+        """The operator's seen share of authority, 1 - alpha (1 before any view arrives)."""
+        view = self.eyes.view
+        return 1.0 if view is None else 1.0 - view.alpha
 
-    def _learn_gain(self, seen: np.ndarray) -> None:
-        """Compare how far the peg moved on camera with how far the hand moved (laterally)."""
-        if self._last_aim is None:
-            return
-        hand_move, before = self._last_aim
-        self._last_aim = None
-        lateral = hand_move[:2]
-        size2 = float(lateral @ lateral)
-        if size2 < (2 * MM) ** 2:
-            return  # too small a move to judge against the image noise
-        peg_move = before[:2] - seen[:2]  # the hole shifts opposite to the peg
-        observed = float(peg_move @ lateral) / size2
-        self.gain = float(np.clip(0.5 * self.gain + 0.5 * observed, 0.1, 1.0))
+    def _hand_target(self, t_s: float) -> np.ndarray:
+        """Where the hand must be for the virtual robot to sit at the intended reference.
 
-    def _settled(self) -> bool:
-        speed = self.eyes.seen_speed_m_per_s(SETTLE_SPAN_S)
+        Eq. 1 solved for q_h with the alpha the operator sees: q_h = q_m + (q_ref - q_m) /
+        (1 - alpha). The familiar user leads the robot by at most 1 / min_share times the
+        displacement it wants; with less authority than that it must press for more.
+        """
+        m = self.plan.position(t_s - self.p.plan_lag_s)
+        share = max(self._share(), self.p.min_share)
+        return m + (self.moves.intent - m) / share
+
+    def _aim(self, t_s: float, displacement_m: np.ndarray) -> None:
+        """A corrective submovement of the reference (Fitts for the hand's own path)."""
+        self.moves.start(t_s, displacement_m, 2 * self.tolerance_m)
+
+    def _still(self, lateral_only: bool) -> bool:
+        speed = self.eyes.seen_speed_m_per_s(SETTLE_SPAN_S, lateral_only)
         return speed is None or speed < SETTLED_SPEED_M_PER_S
 
+    def _locate_plate(self) -> None:
+        seen, view = self.eyes.seen, self.eyes.view
+        if seen is None or view is None or seen.t_s == self._last_frame_s or seen.gap_m is None:
+            return
+        self._last_frame_s = seen.t_s
+        if seen.gap_m > STUCK_GAP_MM * MM:
+            self._plate_z = float(view.q_ref_m[2]) - seen.gap_m
+
     def _decide(self, dt_s: float, t_s: float) -> None:
+        self._locate_plate()
         seen = self.eyes.seen
-        if seen is None or seen.gap_m is None:
+        if seen is None or seen.gap_m is None or self._plate_z is None:
             return
         gap = seen.gap_m  # tip height above the plate, as seen
         hole = seen.hole_from_tip_m  # hole minus tip, as seen; None out of view
@@ -306,56 +345,53 @@ class SyntheticOperator:
         if self.moves.busy or t_s < self._next_look_s:
             return
         if self.mode == "follow":
-            if misalignment <= self.tolerance_m or gap > self.caution_m:
-                return  # on target, or the plate still far: let the machine lead
-            # The hole is off, or the plate is near and the hole not yet seen: take over.
+            if gap > self.caution_m or misalignment <= self.tolerance_m:
+                return  # the plate still far, or on target: let the machine lead
+            if misalignment <= CHAMFER_SEEN_MM * MM and not self._still(lateral_only=True):
+                return  # a small offset on a swinging image: wait for it to settle
+            # The hole is off (or not in view with the plate near): take over.
             self.mode = "align"
             self.moves.hold(self.moves.intent)
+            self._next_look_s = t_s
         # align: judge a still image, as a person waits for the view to settle.
-        if not self._settled() and t_s < self._next_look_s + MAX_SETTLE_WAIT_S:
+        if not self._still(lateral_only=True) and t_s < self._next_look_s + MAX_SETTLE_WAIT_S:
             return
-        if hole is not None:
-            self._learn_gain(hole)
         in_mouth = gap < -STUCK_GAP_MM * MM and misalignment <= CHAMFER_SEEN_MM * MM
-        if in_mouth or (misalignment <= self.tolerance_m and gap <= self.hover_m + HOVER_BAND_M):
+        if in_mouth or misalignment <= self.tolerance_m:
             self.mode = "descend"
-            self.moves.start(
-                t_s,
-                np.array([0.0, 0.0, -(gap + INSERT_PUSH_M) / self.gain]),
-                1.0,
-                (gap + INSERT_PUSH_M) / self.person.speed_m_per_s,
-            )
+            self._push_m = 0.0
             return
-        # Keep within a band around the hover gap; come down only over the hole.
-        too_low = gap < STUCK_GAP_MM * MM and misalignment > CHAMFER_SEEN_MM * MM
-        too_high = gap > self.hover_m + HOVER_BAND_M and misalignment <= BORE_CLEARANCE_MM * MM
-        rise = self.hover_m - gap if too_low or too_high else 0.0
-        correction = np.array([lateral[0], lateral[1], rise])
+        # Set the peg down lightly on the plate, then slide it to the hole: sliding at a
+        # constant reference height keeps alpha, and so the hand-to-robot ratio, steady.
+        touching = gap <= STUCK_GAP_MM * MM
+        if touching and self._share() < self.p.min_share:
+            self._press_m += self.p.press_step_mm * MM  # too little authority: press (Eq. 13)
+        down = self.eyes.view.q_ref_m[2] - (self._plate_z - self.touch_m - self._press_m)
+        lateral = lateral if touching else np.zeros(2)
+        correction = np.array([lateral[0], lateral[1], -down])
         if np.linalg.norm(correction) > 0.5 * self.tolerance_m:
-            self._aim(t_s, correction, np.zeros(3) if hole is None else hole)
+            self._aim(t_s, correction)
 
     def _steer_down(
         self, dt_s: float, t_s: float, gap: float, lateral: np.ndarray, misalignment: float
     ) -> None:
-        """The slow descent, steered continuously on the image (compensatory tracking)."""
-        if gap < STUCK_GAP_MM * MM and misalignment > CHAMFER_SEEN_MM * MM and self._settled():
-            # Stopped on the plate beside the hole: lift, then align again.
+        """Push down at a comfortable speed, steered continuously on the image (compensatory
+        tracking), until the peg is in; if the image shows it stopped, lift and align again."""
+        # How far the virtual robot has been pushed below the real peg (both as seen).
+        pushed_past = self._plate_z + gap - float(self.eyes.view.q_ref_m[2])
+        if pushed_past > PUSH_PAST_M and self._still(lateral_only=False):
             self.mode = "align"
             self._next_look_s = t_s + self.eyes.delay_s
-            self.moves.start(t_s, np.array([0.0, 0.0, (self.hover_m - gap) / self.gain]), 1.0)
+            self.moves.start(t_s, np.array([0.0, 0.0, self._push_m]), 1.0)
             return
         if misalignment > 3 * self.tolerance_m and gap > STUCK_GAP_MM * MM:
             self.mode = "align"  # drifted off on the way down: stop and re-align
             self.moves.hold(self.moves.intent)
             return
-        if math.isfinite(misalignment):
-            step = self.p.steering_rate_per_s * dt_s / self.gain
-            self.moves.shift(np.array([lateral[0] * step, lateral[1] * step, 0.0]))
-        if not self.moves.busy:  # keep pushing down through the hole
-            push = max(gap, 0.0) + INSERT_PUSH_M
-            self.moves.start(
-                t_s, np.array([0.0, 0.0, -push / self.gain]), 1.0, push / self.person.speed_m_per_s
-            )
+        step = self.p.steering_rate_per_s * dt_s if math.isfinite(misalignment) else 0.0
+        down = self.person.speed_m_per_s * dt_s
+        self._push_m += down
+        self.moves.shift(np.array([lateral[0] * step, lateral[1] * step, -down]))
 
     def step(
         self, dt_s: float, t_s: float, f_haptic_n: np.ndarray
@@ -368,4 +404,4 @@ class SyntheticOperator:
         if self.moves.update(t_s):
             # Re-look: judge the result on a frame taken after the movement ended.
             self._next_look_s = t_s + self.eyes.delay_s
-        return self.hand.step(dt_s, self.moves.intent, f_haptic_n)
+        return self.hand.step(dt_s, self._hand_target(t_s), f_haptic_n)

@@ -4,7 +4,8 @@
   plate surface and inside the hole's bore.
 * ``collision``: the peg presses on the plate's top face (outside the hole's
   chamfered opening) beyond the force threshold, or rests there, not moving,
-  for the blocked time.
+  for the blocked time (with ``stop_when_blocked``: when nobody can lift the
+  peg off again, so that the rest would only be waiting for the timeout).
 * ``timeout``: neither by the time limit.
 
 Forces are judged as a force sensor would report them: through a first-order
@@ -31,8 +32,15 @@ FORCE_TIME_CONSTANT_S = 0.02  # a 8 Hz force-sensor bandwidth
 class OutcomeJudge:
     """Fed the physical world each physics step; says when and how the trial ended."""
 
-    def __init__(self, cfg: OutcomeConfig, geometry: GeometryConfig, hole_true_m: np.ndarray):
+    def __init__(
+        self,
+        cfg: OutcomeConfig,
+        geometry: GeometryConfig,
+        hole_true_m: np.ndarray,
+        stop_when_blocked: bool = True,
+    ):
         self.cfg = cfg
+        self.stop_when_blocked = stop_when_blocked
         self.hole = np.asarray(hole_true_m, dtype=float)
         self.bore_radius_m = geometry.hole_diameter_mm / 2000
         self.opening_radius_m = self.bore_radius_m + geometry.chamfer_width_mm / 1000
@@ -80,7 +88,7 @@ class OutcomeJudge:
             return self._end("inserted", t_s)
         if 0 < self.cfg.collision_force_n < self.face_force_n:
             return self._end("collision", t_s)
-        if face > 0.0 and tip_speed_m_per_s < STILL_M_PER_S:
+        if self.stop_when_blocked and face > 0.0 and tip_speed_m_per_s < STILL_M_PER_S:
             if self.blocked_since_s is None:
                 self.blocked_since_s = t_s
             elif t_s - self.blocked_since_s >= self.cfg.blocked_time_s:
