@@ -47,6 +47,7 @@ MM = 1e-3
 STUCK_GAP_MM = 1.0  # seen gap under which the peg is on the plate
 CHAMFER_SEEN_MM = 5.0  # a peg this near the hole and below the plate level is in its mouth
 TREMOR_TIME_CONSTANT_S = 0.02  # physiological tremor is 8-12 Hz band noise
+REFLEX_TIME_CONSTANT_S = 0.1  # felt force reaches the push against it: neuromuscular ~0.1 s
 SHORTEST_MOVE_S = 0.05
 SETTLE_SPAN_S = 0.1  # the image is judged still when the peg moved < 1 mm over 0.1 s
 SETTLED_SPEED_M_PER_S = 0.01
@@ -274,12 +275,13 @@ class SyntheticOperator:
         self.caution_m = profile.caution_gap_mm * MM
         self.mode = "follow"
         self._next_look_s = 0.0
-        self._push_m = 0.0  # how far the current descent pushed the reference down
         self._press_m = 0.0  # how far below the plate it presses for authority
         # Where the real plate lies in the virtual view: the robot's reference minus the gap
         # the camera shows while the peg is off the plate (the real plate is not the nominal).
         self._plate_z: float | None = None
         self._last_frame_s = -math.inf
+        self._felt_n = np.zeros(3)  # the haptic force on the hand, as felt (low-passed)
+        self._hand_stiffness = hand.stiffness_n_per_m
 
     @property
     def submovements(self) -> int:
@@ -359,7 +361,6 @@ class SyntheticOperator:
         in_mouth = gap < -STUCK_GAP_MM * MM and misalignment <= CHAMFER_SEEN_MM * MM
         if in_mouth or misalignment <= self.tolerance_m:
             self.mode = "descend"
-            self._push_m = 0.0
             return
         # Set the peg down lightly on the plate, then slide it to the hole: sliding at a
         # constant reference height keeps alpha, and so the hand-to-robot ratio, steady.
@@ -382,7 +383,7 @@ class SyntheticOperator:
         if pushed_past > PUSH_PAST_M and self._still(lateral_only=False):
             self.mode = "align"
             self._next_look_s = t_s + self.eyes.delay_s
-            self.moves.start(t_s, np.array([0.0, 0.0, self._push_m]), 1.0)
+            self.moves.start(t_s, np.array([0.0, 0.0, pushed_past]), 1.0)  # back up to the peg
             return
         if misalignment > 3 * self.tolerance_m and gap > STUCK_GAP_MM * MM:
             self.mode = "align"  # drifted off on the way down: stop and re-align
@@ -390,7 +391,6 @@ class SyntheticOperator:
             return
         step = self.p.steering_rate_per_s * dt_s if math.isfinite(misalignment) else 0.0
         down = self.person.speed_m_per_s * dt_s
-        self._push_m += down
         self.moves.shift(np.array([lateral[0] * step, lateral[1] * step, -down]))
 
     def step(
@@ -404,4 +404,11 @@ class SyntheticOperator:
         if self.moves.update(t_s):
             # Re-look: judge the result on a frame taken after the movement ended.
             self._next_look_s = t_s + self.eyes.delay_s
-        return self.hand.step(dt_s, self._hand_target(t_s), f_haptic_n)
+        keep = math.exp(-dt_s / REFLEX_TIME_CONSTANT_S)
+        self._felt_n = keep * self._felt_n + (1.0 - keep) * f_haptic_n
+        target = self._hand_target(t_s)
+        if self.mode != "follow":
+            # In charge, the operator pushes against the fixture and field it feels (the
+            # paper's operator "corrects ... by overcoming this field"); following, it yields.
+            target = target - self._felt_n / self._hand_stiffness
+        return self.hand.step(dt_s, target, f_haptic_n)
