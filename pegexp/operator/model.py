@@ -13,22 +13,28 @@ haptic-gain sweep drives them in a cursor task):
   physiological tremor, inside the device's workspace.
 
 :class:`SyntheticOperator` is the peg-in-hole strategy on top. What it knows:
-the nominal scene and the machine's plan (the virtual view; the plan is the
-same in every run, so a familiar user knows it), the force on its hand
-(through the dynamics) and camera percepts (:class:`pegexp.sim.camera.Percept`).
-It never sees the true hole otherwise. How it acts (the paper's Fig. 10):
+the virtual view (the nominal scene, the machine's familiar plan, and the
+virtual robot at q_ref with where it sits between the operator's cursor and
+the plan, i.e. alpha, which the fixture's stiffness also conveys), the force on
+its hand, and camera percepts (:class:`pegexp.sim.camera.Percept`). It never
+sees the true hole otherwise. Its intent is where it wants the *virtual robot*,
+and the hand goes where Eq. 1, solved with the alpha it sees, puts the robot
+there (leading it by at most ``1/min_share``). How it acts (the paper's Fig. 10):
 
-* ``follow``: it moves with the familiar plan and lets the fixture lead;
+* ``follow``: it moves with the plan and lets the fixture lead;
 * ``align``: once a percept shows the hole and the peg misaligned beyond its
-  tolerance near the plate, it takes over with corrective submovements, each
-  aiming the *seen* peg at a point above the *seen* hole. It closes its loop on
-  the camera image, not on its hand: near the goal the hand moves the peg only
-  part of the way (alpha is about 1/2), which the familiar user has learned,
-  so it scales each correction by that learned hand-to-peg gain and lets the
-  next look correct what is left;
-* ``descend``: aligned, it lowers the peg at a comfortable speed and keeps
-  pushing down; if the peg stops on the plate beside the hole, it lifts,
-  re-aligns and tries again.
+  tolerance near the plate, it takes over with corrective submovements: it
+  sets the peg down lightly on the plate (the real plate, located in the
+  virtual view from the gap the camera shows), then slides it toward the
+  *seen* hole, look after look. At a constant reference height alpha stays
+  put, so the hand-to-robot ratio does not drift under the correction; with
+  too little authority (a high plate keeps alpha near 1) it presses further;
+* ``descend``: aligned or in the hole's mouth, it pushes down at a comfortable
+  speed, steering on the image; if the image shows the peg stopped with the
+  robot pushed well past it, it lifts the robot back up and aligns again.
+
+In charge (align, descend) it pushes against the fixture and field it feels;
+following, it yields to them.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from pegexp.control.trajectory import MachineTrajectory
 from pegexp.experiment.protocol import Protocol
 from pegexp.experiment.trial import run_trial
 from pegexp.operator import make_operator
-from pegexp.operator.model import Eyes, SyntheticOperator
+from pegexp.operator.model import Eyes, SyntheticOperator, View
 from pegexp.sim.camera import CameraConfig, Percept, WristCamera
 
 MM = 1e-3
@@ -69,6 +69,9 @@ def test_the_operator_is_given_no_way_to_the_true_goal():
     params = set(inspect.signature(SyntheticOperator).parameters)
     assert params == {"profile", "hand", "plan", "rng"}
     assert set(inspect.signature(SyntheticOperator.perceive).parameters) == {"self", "percept"}
+    # The virtual view shows the virtual robot and alpha, nothing of the real scene.
+    assert set(inspect.signature(SyntheticOperator.watch).parameters) == {"self", "view"}
+    assert [f.name for f in dataclasses.fields(View)] == ["t_s", "q_ref_m", "alpha"]
 
 
 def test_a_hole_out_of_view_leaves_no_trace_in_the_operator_actions(protocol):
@@ -105,6 +108,11 @@ def test_percepts_reach_awareness_only_after_the_visual_delay():
     eyes.perceive(Percept(1.0, np.zeros(3), 0.01))
     assert eyes.update(1.19) is None
     assert eyes.update(1.2) is not None
+    eyes.watch(View(1.5, np.zeros(3), 0.7))
+    eyes.update(1.69)
+    assert eyes.view is None
+    eyes.update(1.7)
+    assert eyes.view.alpha == 0.7
 
 
 # -- determinism --------------------------------------------------------------------------

@@ -89,6 +89,14 @@ def test_resting_on_face_is_blocked_after_blocked_time():
     assert t == pytest.approx(STEP_S + CFG.blocked_time_s, abs=1.5 * STEP_S)
 
 
+def test_resting_on_face_only_times_out_when_an_operator_could_lift_it():
+    points = [contact(FACE, 0.1 * CFG.collision_force_n)]
+    j = OutcomeJudge(CFG, GEOMETRY, HOLE_M, stop_when_blocked=False)
+    outcome, t = run(j, round(2 * CFG.time_limit_s / STEP_S), FACE, 0.0, points)
+    assert outcome == "timeout"
+    assert t == pytest.approx(CFG.time_limit_s, abs=1.5 * STEP_S)
+
+
 def test_moving_on_face_is_not_blocked():
     points = [contact(FACE, 0.1 * CFG.collision_force_n)]
     steps = round(0.9 * CFG.time_limit_s / STEP_S)
