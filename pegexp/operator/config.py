@@ -53,7 +53,7 @@ class ProfileConfig:
         0.3,
         lo=0.05,
         hi=1.0,
-        doc="least authority 1 - alpha worked with: the hand leads the robot by at most 1/min_share",
+        doc="least authority 1 - alpha worked with: the hand leads the robot at most 1/min_share",
     )
     press_step_mm: float = param(
         3.0, lo=0.0, doc="with less authority than min_share, press the reference down this much"
