@@ -353,6 +353,12 @@ class SyntheticOperator:
         if self.moves.busy or t_s < self._next_look_s:
             return
         if self.mode == "follow":
+            machine_done = t_s > self.plan.duration_s + self.eyes.delay_s and self._still(
+                lateral_only=False
+            )
+            if machine_done and misalignment <= CHAMFER_SEEN_MM * MM:
+                self.mode = "descend"  # the plan is over and the peg not in: push it in
+                return
             if gap > self.caution_m or misalignment <= self.tolerance_m:
                 return  # the plate still far, or on target: let the machine lead
             if misalignment <= CHAMFER_SEEN_MM * MM and not self._still(lateral_only=True):

@@ -144,6 +144,14 @@ def test_shared_control_inserts_at_30_mm_where_the_machine_alone_fails(protocol)
     assert gap[t < 3.0].max() < 0.02 < gap.max()
 
 
+def test_when_the_machine_stops_short_the_operator_pushes_the_peg_in(protocol):
+    """A hole 22 mm deeper than nominal: the plan ends 3 mm into it, the operator finishes."""
+    autonomous, _ = run_trial(protocol, "autonomous", 0.0, -0.022, seed=0)
+    shared, _ = run_trial(protocol, "shared", 0.0, -0.022, seed=0)
+    assert autonomous.outcome == "timeout"
+    assert shared.outcome == "inserted"
+
+
 def test_without_the_filter_alpha_chatters(protocol):
     """Sec. III-C: the handle parked far from q_m; unfiltered alpha varies many times more."""
     shared = protocol.conditions["shared"]
