@@ -58,6 +58,7 @@ SHORTEST_MOVE_S = 0.05
 SETTLE_SPAN_S = 0.1  # the image is judged still when the peg moved < 1 mm over 0.1 s
 SETTLED_SPEED_M_PER_S = 0.01
 MAX_SETTLE_WAIT_S = 0.5  # beyond this a person acts on a moving image anyway
+PLATE_SEEN_SPEED_M_PER_S = 0.06  # the plate is located from frames of a peg slower than this
 PUSH_PAST_M = 10 * MM  # the robot pushed this far below a peg that does not move: it is stuck
 
 
@@ -104,12 +105,21 @@ class Eyes:
         self._inbox: deque[Percept] = deque()
         self._views: deque[View] = deque()
         self.recent: deque[Percept] = deque(maxlen=memory)  # arrived percepts, newest last
-        self.view: View | None = None  # the newest virtual view that has arrived
+        self.views: deque[View] = deque(maxlen=memory)  # arrived views, newest last
 
     @property
     def seen(self) -> Percept | None:
         """The newest percept that has arrived."""
         return self.recent[-1] if self.recent else None
+
+    @property
+    def view(self) -> View | None:
+        """The newest virtual view that has arrived."""
+        return self.views[-1] if self.views else None
+
+    def view_at(self, t_s: float) -> View | None:
+        """The arrived virtual view taken nearest to ``t_s``."""
+        return min(self.views, key=lambda v: abs(v.t_s - t_s), default=None)
 
     def perceive(self, percept: Percept) -> None:
         self._inbox.append(percept)
@@ -121,7 +131,7 @@ class Eyes:
         while self._inbox and self._inbox[0].t_s + self.delay_s <= t_s:
             self.recent.append(self._inbox.popleft())
         while self._views and self._views[0].t_s + self.delay_s <= t_s:
-            self.view = self._views.popleft()
+            self.views.append(self._views.popleft())
         return self.seen
 
     def seen_speed_m_per_s(self, span_s: float, lateral_only: bool = True) -> float | None:
@@ -286,6 +296,7 @@ class SyntheticOperator:
         # the camera shows while the peg is off the plate (the real plate is not the nominal).
         self._plate_z: float | None = None
         self._last_frame_s = -math.inf
+        self._last_gap: tuple[float, float] | None = None  # (frame time, seen gap)
         self._felt_n = np.zeros(3)  # the haptic force on the hand, as felt (low-passed)
         self._hand_stiffness = hand.stiffness_n_per_m
 
@@ -331,11 +342,17 @@ class SyntheticOperator:
         return speed is None or speed < SETTLED_SPEED_M_PER_S
 
     def _locate_plate(self) -> None:
-        seen, view = self.eyes.seen, self.eyes.view
-        if seen is None or view is None or seen.t_s == self._last_frame_s or seen.gap_m is None:
+        """Place the real plate in the virtual view: the robot's reference minus the seen gap,
+        from a frame with the peg off the plate and slow (a moving arm lags its reference)."""
+        seen = self.eyes.seen
+        if seen is None or seen.t_s == self._last_frame_s or seen.gap_m is None:
             return
-        self._last_frame_s = seen.t_s
-        if seen.gap_m > STUCK_GAP_MM * MM:
+        before = self._last_gap
+        self._last_frame_s, self._last_gap = seen.t_s, (seen.t_s, seen.gap_m)
+        view = self.eyes.view_at(seen.t_s)
+        if view is None or before is None or seen.gap_m <= STUCK_GAP_MM * MM:
+            return
+        if abs(seen.gap_m - before[1]) <= PLATE_SEEN_SPEED_M_PER_S * (seen.t_s - before[0]):
             self._plate_z = float(view.q_ref_m[2]) - seen.gap_m
 
     def _decide(self, dt_s: float, t_s: float) -> None:
