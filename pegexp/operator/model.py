@@ -298,6 +298,8 @@ class SyntheticOperator:
         self._last_frame_s = -math.inf
         self._last_gap: tuple[float, float] | None = None  # (frame time, seen gap)
         self._felt_n = np.zeros(3)  # the haptic force on the hand, as felt (low-passed)
+        self._alpha_now = 1.0  # alpha behind the fixture's stiffness now, and as felt
+        self._alpha_felt = 1.0
         self._hand_stiffness = hand.stiffness_n_per_m
 
     @property
@@ -309,8 +311,10 @@ class SyntheticOperator:
         self.eyes.perceive(percept)
 
     def watch(self, view: View) -> None:
-        """A frame of the virtual view; it too arrives after the visual delay."""
+        """A frame of the virtual view; it too arrives after the visual delay. Its alpha is
+        also felt at once as the fixture's stiffness (Eq. 17), judged over the reflex time."""
         self.eyes.watch(view)
+        self._alpha_now = view.alpha
 
     def reset(self, q0: np.ndarray) -> np.ndarray:
         self.hand.reset(q0)
@@ -318,9 +322,8 @@ class SyntheticOperator:
         return self.hand.x.copy()
 
     def _share(self) -> float:
-        """The operator's seen share of authority, 1 - alpha (1 before any view arrives)."""
-        view = self.eyes.view
-        return 1.0 if view is None else 1.0 - view.alpha
+        """The operator's felt share of authority, 1 - alpha."""
+        return 1.0 - self._alpha_felt
 
     def _hand_target(self, t_s: float) -> np.ndarray:
         """Where the hand must be for the virtual robot to sit at the intended reference.
@@ -435,6 +438,7 @@ class SyntheticOperator:
             self._next_look_s = t_s + self.eyes.delay_s
         keep = math.exp(-dt_s / REFLEX_TIME_CONSTANT_S)
         self._felt_n = keep * self._felt_n + (1.0 - keep) * f_haptic_n
+        self._alpha_felt = keep * self._alpha_felt + (1.0 - keep) * self._alpha_now
         target = self._hand_target(t_s)
         if self.mode != "follow":
             # In charge, the operator pushes against the fixture and field it feels (the
