@@ -59,6 +59,7 @@ SETTLE_SPAN_S = 0.1  # the image is judged still when the peg moved < 1 mm over 
 SETTLED_SPEED_M_PER_S = 0.01
 MAX_SETTLE_WAIT_S = 0.5  # beyond this a person acts on a moving image anyway
 PLATE_SEEN_SPEED_M_PER_S = 0.06  # the plate is located from frames of a peg slower than this
+COMFORTABLE_SHARE_MARGIN = 0.2  # this much more authority than needed: press less
 PUSH_PAST_M = 10 * MM  # the robot pushed this far below a peg that does not move: it is stuck
 
 
@@ -397,8 +398,12 @@ class SyntheticOperator:
         # Set the peg down lightly on the plate, then slide it to the hole: sliding at a
         # constant reference height keeps alpha, and so the hand-to-robot ratio, steady.
         touching = gap <= STUCK_GAP_MM * MM
-        if touching and self._share() < self.p.min_share:
-            self._press_m += self.p.press_step_mm * MM  # too little authority: press (Eq. 13)
+        if touching:  # press for authority (Eq. 13 lowers alpha), no harder than needed
+            step = self.p.press_step_mm * MM
+            if self._share() < self.p.min_share:
+                self._press_m += step
+            elif self._share() > self.p.min_share + COMFORTABLE_SHARE_MARGIN:
+                self._press_m = max(0.0, self._press_m - step)
         down = self.eyes.view.q_ref_m[2] - (self._plate_z - self.touch_m - self._press_m)
         lateral = lateral if touching else np.zeros(2)
         correction = np.array([lateral[0], lateral[1], -down])
