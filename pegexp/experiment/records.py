@@ -7,11 +7,11 @@ array names below (SI units, world frame of the robot base, z up).
 from __future__ import annotations
 
 import dataclasses
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from pegexp._atomic import atomic_path
 
 OUTCOMES = ("inserted", "collision", "timeout")
 
@@ -83,24 +83,11 @@ class Trace:
         return self.arrays[name]
 
     def save(self, path: Path) -> None:
-        """Write atomically: a temporary file in the same folder, fsync, then rename."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(
-                    fh,
-                    goal_nominal_m=self.goal_nominal_m,
-                    goal_true_m=self.goal_true_m,
-                    **self.arrays,
-                )
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        """Write the trace to ``path`` (.npz) atomically and durably."""
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(
+                fh, goal_nominal_m=self.goal_nominal_m, goal_true_m=self.goal_true_m, **self.arrays
+            )
 
     @classmethod
     def load(cls, path: Path) -> Trace:

@@ -24,13 +24,13 @@ import csv
 import io
 import json
 import math
-import os
 import shutil
 import sqlite3
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+from pegexp._atomic import write_text_atomic
 
 DB_NAME = "results.sqlite"
 TRACES_DIR = "traces"
@@ -43,21 +43,6 @@ class ResultsDirError(Exception):
 
 def trace_path(out_dir: Path, index: int) -> Path:
     return Path(out_dir) / TRACES_DIR / f"{index:05d}.npz"
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write to a temporary file in the same folder, fsync, rename over ``path``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

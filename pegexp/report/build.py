@@ -10,8 +10,8 @@ from typing import Any
 
 import pandas as pd
 
+from pegexp._atomic import atomic_path, write_text_atomic
 from pegexp.experiment.records import Trace
-from pegexp.report._atomic import atomic_path, write_text
 from pegexp.report.figures import (
     AlphaPanel,
     PathPanel,
@@ -74,9 +74,9 @@ def build_report(results_dir: Path, progress: Callable[[str], None] | None = Non
     with atomic_path(folder.path / "summary.csv") as tmp:
         summary.to_csv(tmp, index=False, float_format="%.6g")
     files.append(folder.path / "summary.csv")
-    files.append(write_text(folder.path / "table3.md", markdown))
+    files.append(write_text_atomic(folder.path / "table3.md", markdown))
     files.append(
-        write_text(folder.path / "table3.tex", table3_latex(results, _table_caption(folder)))
+        write_text_atomic(folder.path / "table3.tex", table3_latex(results, _table_caption(folder)))
     )
 
     tolerances = {r.condition: r.tolerance for r in results}

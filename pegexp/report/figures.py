@@ -18,8 +18,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import Axes3D
 
+from pegexp._atomic import atomic_path
 from pegexp.experiment.records import Trace
-from pegexp.report._atomic import atomic_path
 from pegexp.report.stats import Tolerance, format_mm
 
 # the paper's convention (Fig. 9): pure automation red, shared control blue

@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from pegexp import __version__
+from pegexp._atomic import write_text_atomic
 from pegexp.experiment.executor import default_workers
 from pegexp.experiment.runner import RESULTS_ROOT, Job, JobOutput, run_jobs, trial_seed
 from pegexp.experiment.schema import to_dict
@@ -45,7 +46,6 @@ from pegexp.experiment.store import (
     clear_results_dir,
     write_csv_atomic,
     write_json_atomic,
-    write_text_atomic,
 )
 from pegexp.tuning.config import Study, fixture_damping
 from pegexp.tuning.select import Selection, cell_stats, haptics_toml, select_gains
