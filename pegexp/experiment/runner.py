@@ -158,9 +158,10 @@ class TrialSpec:
     order: int
 
 
-def trial_seed(protocol: Protocol, trial: int) -> int:
-    """The recorded integer seed of trial ``trial`` (63 bits, fits SQLite and every int64)."""
-    ss = np.random.SeedSequence(protocol.seed, spawn_key=(STREAM_TRIAL_SEED, trial))
+def trial_seed(root_seed: int, trial: int) -> int:
+    """The recorded integer seed of trial ``trial`` under a protocol's ``root_seed`` (63 bits,
+    fits SQLite and every int64)."""
+    ss = np.random.SeedSequence(root_seed, spawn_key=(STREAM_TRIAL_SEED, trial))
     return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
@@ -201,7 +202,7 @@ def plan_trials(protocol: Protocol) -> list[TrialSpec]:
             offset_x_mm=float(offset_x),
             offset_z_mm=offset_z_mm(protocol, k, run),
             repetition=run,
-            seed=trial_seed(protocol, i),
+            seed=trial_seed(protocol.seed, i),
             order=position[i],
         )
         for i, (condition, k, offset_x, run) in enumerate(grid)

@@ -97,7 +97,7 @@ def plan_jobs(study: Study) -> list[Job]:
                         "b_n_s_per_m": fixture_damping(k, tau),
                         "goal_error_mm": float(error),
                         "run": run,
-                        "seed": trial_seed(study.tune, run),  # reads only .seed
+                        "seed": trial_seed(study.tune.seed, run),
                     }
                     jobs.append(Job(index=index, order=index, params=params))
     return jobs

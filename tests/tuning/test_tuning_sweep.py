@@ -50,7 +50,7 @@ def test_tiny_sweep_writes_every_file(one_worker):
 def test_run_r_of_every_cell_has_the_runners_seed_r(one_worker):
     runs = pd.read_csv(one_worker[0] / "sweep.csv")
     for run, seeds in runs.groupby("run")["seed"]:
-        assert set(seeds) == {trial_seed(TINY.tune, int(run))}
+        assert set(seeds) == {trial_seed(TINY.tune.seed, int(run))}
 
 
 def test_two_workers_and_any_order_give_the_same_rows(one_worker, tmp_path: Path):
