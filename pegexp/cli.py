@@ -7,6 +7,8 @@ Bad input ends with one plain line on stderr and exit code 2.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
+from typing import Any
 
 import click
 
@@ -44,35 +46,31 @@ def _counts_text(progress) -> str:
 
 
 class _PlainProgress:
-    """One line per finished trial, for logs and pipes."""
+    """Lines of text for logs and pipes: one per finished job, or per ``lines``-th of them."""
+
+    def __init__(self, noun: str, line: Callable[[Any], str], lines: int | None = None) -> None:
+        self._noun, self._line, self._lines = noun, line, lines
 
     def __call__(self, p) -> None:
         if p.last is None:
-            click.echo(f"{p.total} trials, {p.done} already done")
+            click.echo(f"{p.total} {self._noun}, {p.done} already done")
             return
-        r = p.last
-        time_text = (
-            f" in {r['completion_time_s']:.2f} s" if r["success"] and r["completion_time_s"] else ""
-        )
-        width = len(str(p.total))
-        click.echo(
-            f"[{p.done:>{width}}/{p.total}] trial {r['trial']} {r['condition']} "
-            f"dx={r['offset_x_mm']:g} mm dz={r['offset_z_mm']:+.1f} mm run {r['repetition']}: "
-            f"{r['outcome']}{time_text} | {_counts_text(p)}"
-        )
+        step = 1 if self._lines is None else max(1, p.total // self._lines)
+        if p.done % step == 0 or p.done == p.total:
+            click.echo(self._line(p))
 
     def close(self) -> None:
         pass
 
 
 class _RichProgress:
-    """A bar with ETA and live success counts per condition.
+    """A bar with ETA and a live status text.
 
     Refreshed from the callback only (no refresh thread), so the process pool
     never forks while another thread holds a lock.
     """
 
-    def __init__(self, console) -> None:
+    def __init__(self, console, noun: str, status: Callable[[Any], str]) -> None:
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
@@ -81,13 +79,14 @@ class _RichProgress:
             TimeRemainingColumn,
         )
 
+        self._status = status
         self._progress = Progress(
-            TextColumn("trials"),
+            TextColumn(noun),
             BarColumn(bar_width=24),
             MofNCompleteColumn(),
             TextColumn("eta"),
             TimeRemainingColumn(),
-            TextColumn("{task.fields[counts]}"),
+            TextColumn("{task.fields[status]}"),
             console=console,
             auto_refresh=False,
         )
@@ -97,14 +96,34 @@ class _RichProgress:
         if self._task is None:
             self._progress.start()
             self._task = self._progress.add_task(
-                "trials", total=p.total, completed=p.done, counts=_counts_text(p)
+                "jobs", total=p.total, completed=p.done, status=self._status(p)
             )
         else:
-            self._progress.update(self._task, completed=p.done, counts=_counts_text(p))
+            self._progress.update(self._task, completed=p.done, status=self._status(p))
         self._progress.refresh()
 
     def close(self) -> None:
         self._progress.stop()
+
+
+def _progress(console, noun: str, status, line, lines: int | None = None):
+    """A rich bar on a terminal, plain lines otherwise."""
+    if console.is_terminal:
+        return _RichProgress(console, noun, status)
+    return _PlainProgress(noun, line, lines)
+
+
+def _trial_line(p) -> str:
+    r = p.last
+    time_text = (
+        f" in {r['completion_time_s']:.2f} s" if r["success"] and r["completion_time_s"] else ""
+    )
+    width = len(str(p.total))
+    return (
+        f"[{p.done:>{width}}/{p.total}] trial {r['trial']} {r['condition']} "
+        f"dx={r['offset_x_mm']:g} mm dz={r['offset_z_mm']:+.1f} mm run {r['repetition']}: "
+        f"{r['outcome']}{time_text} | {_counts_text(p)}"
+    )
 
 
 def _summary_lines(summary) -> list[str]:
@@ -154,7 +173,7 @@ def run(protocol: str, out_dir: str | None, workers: str | None, fresh: bool) ->
         fail(str(err))
 
     console = Console()
-    show = _RichProgress(console) if console.is_terminal else _PlainProgress()
+    show = _progress(console, "trials", _counts_text, _trial_line)
     try:
         summary = run_protocol(
             proto,
@@ -290,62 +309,12 @@ def _with_options(tune, runs: str | None, k_list: str | None, tau_list: str | No
         fail(f"{option}: {err.message}" if option else str(err))
 
 
-class _SweepPlainProgress:
-    """A line per twentieth of the sweep, for logs and pipes."""
-
-    def __call__(self, p) -> None:
-        if p.last is None:
-            click.echo(f"{p.total} runs, {p.done} already done")
-            return
-        step = max(1, p.total // 20)
-        if p.done % step == 0 or p.done == p.total:
-            r = p.last
-            click.echo(
-                f"[{p.done}/{p.total}] k={r['k_n_per_m']:g} N/m tau={r['tau_s']:g} s "
-                f"goal error {r['goal_error_mm']:g} mm run {r['run']} | "
-                f"{p.unsettled} unsettled so far"
-            )
-
-    def close(self) -> None:
-        pass
-
-
-class _SweepRichProgress:
-    """A bar with ETA and the count of unsettled runs (refreshed from the callback only)."""
-
-    def __init__(self, console) -> None:
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeRemainingColumn,
-        )
-
-        self._progress = Progress(
-            TextColumn("runs"),
-            BarColumn(bar_width=24),
-            MofNCompleteColumn(),
-            TextColumn("eta"),
-            TimeRemainingColumn(),
-            TextColumn("{task.fields[unsettled]} unsettled"),
-            console=console,
-            auto_refresh=False,
-        )
-        self._task = None
-
-    def __call__(self, p) -> None:
-        if self._task is None:
-            self._progress.start()
-            self._task = self._progress.add_task(
-                "runs", total=p.total, completed=p.done, unsettled=p.unsettled
-            )
-        else:
-            self._progress.update(self._task, completed=p.done, unsettled=p.unsettled)
-        self._progress.refresh()
-
-    def close(self) -> None:
-        self._progress.stop()
+def _sweep_line(p) -> str:
+    r = p.last
+    return (
+        f"[{p.done}/{p.total}] k={r['k_n_per_m']:g} N/m tau={r['tau_s']:g} s "
+        f"goal error {r['goal_error_mm']:g} mm run {r['run']} | {p.unsettled} unsettled so far"
+    )
 
 
 def _cell_text(cells, error_mm: float, k: float, tau: float) -> str:
@@ -415,7 +384,7 @@ def sweep(
         fail(str(err))
 
     console = Console(highlight=False)
-    show = _SweepRichProgress(console) if console.is_terminal else _SweepPlainProgress()
+    show = _progress(console, "runs", lambda p: f"{p.unsettled} unsettled", _sweep_line, lines=20)
     try:
         summary = run_sweep(
             study, path, workers=n_workers, fresh=fresh, progress=show, protocol_file=protocol
