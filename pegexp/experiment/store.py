@@ -148,7 +148,7 @@ class ResultsStore:
             if tp not in _SQL_TYPES:
                 raise TypeError(f"column {name}: unsupported type {tp!r}")
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        (self.out_dir / TRACES_DIR).mkdir(exist_ok=True)
+        # traces/ appears with the first trace written (a sweep writes none).
         for stale in (self.out_dir / TRACES_DIR).glob("*.tmp"):
             stale.unlink()  # left by a killed writer; the row was never committed
         self._con = sqlite3.connect(self.out_dir / DB_NAME, isolation_level=None)
