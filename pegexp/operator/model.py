@@ -296,6 +296,7 @@ class SyntheticOperator:
         # Where the real plate lies in the virtual view: the robot's reference minus the gap
         # the camera shows while the peg is off the plate (the real plate is not the nominal).
         self._plate_z: float | None = None
+        self._plate_from_slow = False
         self._last_frame_s = -math.inf
         self._last_gap: tuple[float, float] | None = None  # (frame time, seen gap)
         self._felt_n = np.zeros(3)  # the haptic force on the hand, as felt (low-passed)
@@ -347,7 +348,8 @@ class SyntheticOperator:
 
     def _locate_plate(self) -> None:
         """Place the real plate in the virtual view: the robot's reference minus the seen gap,
-        from a frame with the peg off the plate and slow (a moving arm lags its reference)."""
+        from a frame with the peg off the plate and slow (a moving arm lags its reference;
+        a fast frame serves until a slow one comes)."""
         seen = self.eyes.seen
         if seen is None or seen.t_s == self._last_frame_s or seen.gap_m is None:
             return
@@ -356,8 +358,10 @@ class SyntheticOperator:
         view = self.eyes.view_at(seen.t_s)
         if view is None or before is None or seen.gap_m <= STUCK_GAP_MM * MM:
             return
-        if abs(seen.gap_m - before[1]) <= PLATE_SEEN_SPEED_M_PER_S * (seen.t_s - before[0]):
+        slow = abs(seen.gap_m - before[1]) <= PLATE_SEEN_SPEED_M_PER_S * (seen.t_s - before[0])
+        if slow or not self._plate_from_slow:  # a fast frame only while no slow one was seen
             self._plate_z = float(view.q_ref_m[2]) - seen.gap_m
+            self._plate_from_slow = slow
 
     def _decide(self, dt_s: float, t_s: float) -> None:
         self._locate_plate()
