@@ -452,5 +452,5 @@ class SyntheticOperator:
         if self.mode != "follow":
             # In charge, the operator pushes against the fixture and field it feels (the
             # paper's operator "corrects ... by overcoming this field"); following, it yields.
-            target = target - self._felt_n / self._hand_stiffness
+            target = target - self.p.force_compensation * self._felt_n / self._hand_stiffness
         return self.hand.step(dt_s, target, f_haptic_n)
