@@ -13,7 +13,9 @@ Loop structure (rates from the protocol):
 
 from __future__ import annotations
 
+import atexit
 import math
+import os
 
 import numpy as np
 
@@ -25,7 +27,7 @@ from pegexp.experiment.records import TRACE_FIELDS, Trace, TrialResult
 from pegexp.operator import make_operator
 from pegexp.sim.camera import WristCamera
 from pegexp.sim.outcome import OutcomeJudge
-from pegexp.sim.world import HOME_RAD, PhysicalWorld, VirtualWorld
+from pegexp.sim.world import HOME_RAD, PhysicalWorld, VirtualWorld, peg_axis
 
 MM = 1e-3
 OPERATOR_MODES = ("follow", "align", "descend")
@@ -44,6 +46,85 @@ def make_condition_policy(condition: ConditionConfig, sigma_m: float):
     )
 
 
+class _Bench:
+    """What every trial of one set-up shares, kept in this process for the next trial.
+
+    Connecting a PyBullet client costs ~16 ms and the machine trajectory ~45 ms, more
+    than many trials' loops. The virtual world is the same in every trial (it knows only
+    the nominal scene) and is reset per trial; the physical world is rebuilt per trial
+    through ``resetSimulation``, which gives the same world as a new client.
+    """
+
+    def __init__(self, protocol: Protocol, key: tuple) -> None:
+        self.key = key
+        rates = protocol.rates
+        substeps = round(rates.physics_hz / rates.high_level_hz)
+        tick_s = 1.0 / rates.high_level_hz
+        hole_nominal = np.array(protocol.scene.hole_position_mm) * MM
+        goal_nominal = hole_nominal - np.array([0.0, 0.0, protocol.scene.goal_depth_mm * MM])
+        self.trajectory = MachineTrajectory.from_config(protocol.trajectory, goal_nominal)
+        start = self.trajectory.position(0.0)
+        self.virtual = VirtualWorld(
+            protocol.geometry,
+            protocol.robot,
+            hole_nominal,
+            tick_s,
+            substeps,
+            protocol.scene.d_e_mode,
+        )
+        self.physical: PhysicalWorld | None = None
+        try:
+            self.theta0, err = self.virtual.solve_ik(start, HOME_RAD, iterations=200)
+            if err > 1e-4:
+                raise ValueError(f"the trajectory's start {start} is out of the arm's reach")
+        except BaseException:
+            self.close()
+            raise
+
+    def physical_world(self, protocol: Protocol, hole_true_m: np.ndarray) -> PhysicalWorld:
+        if self.physical is None:
+            step_s = 1.0 / protocol.rates.physics_hz
+            self.physical = PhysicalWorld(
+                protocol.geometry, protocol.robot, hole_true_m, step_s, self.theta0
+            )
+        else:
+            self.physical.reset(hole_true_m, self.theta0)
+        return self.physical
+
+    def close(self) -> None:
+        self.virtual.close()
+        if self.physical is not None:
+            self.physical.close()
+
+
+_bench: _Bench | None = None
+
+
+def _bench_for(protocol: Protocol) -> _Bench:
+    """This process's bench for ``protocol``'s set-up (one kept; a forked child makes its own)."""
+    global _bench
+    key = (
+        os.getpid(),
+        protocol.geometry,
+        protocol.robot,
+        protocol.rates,
+        protocol.scene,
+        protocol.trajectory,
+    )
+    if _bench is None or _bench.key != key:
+        if _bench is not None and _bench.key[0] == key[0]:
+            _bench.close()
+        _bench = None
+        _bench = _Bench(protocol, key)
+    return _bench
+
+
+@atexit.register
+def _close_bench() -> None:
+    if _bench is not None and _bench.key[0] == os.getpid():
+        _bench.close()
+
+
 def run_trial(
     protocol: Protocol, condition: str, offset_x_m: float, offset_z_m: float, seed: int
 ) -> tuple[TrialResult, Trace]:
@@ -57,7 +138,8 @@ def run_trial(
     hole_nominal = np.array(protocol.scene.hole_position_mm) * MM
     hole_true = hole_nominal + np.array([offset_x_m, 0.0, offset_z_m])
     goal_nominal = hole_nominal - np.array([0.0, 0.0, protocol.scene.goal_depth_mm * MM])
-    trajectory = MachineTrajectory.from_config(protocol.trajectory, goal_nominal)
+    bench = _bench_for(protocol)
+    trajectory, virtual, theta0 = bench.trajectory, bench.virtual, bench.theta0
     substeps = round(rates.physics_hz / rates.high_level_hz)
     tick_s = 1.0 / rates.high_level_hz
     step_s = tick_s / substeps
@@ -79,66 +161,49 @@ def run_trial(
     trace = {name: np.full((n_ticks, *shape), np.nan) for name, (shape, _) in TRACE_FIELDS.items()}
     start = trajectory.position(0.0)
 
-    with VirtualWorld(
-        geometry, protocol.robot, hole_nominal, tick_s, substeps, protocol.scene.d_e_mode
-    ) as virtual:
-        theta0, err = virtual.solve_ik(start, HOME_RAD, iterations=200)
-        if err > 1e-4:
-            raise ValueError(f"the trajectory's start {start} is out of the arm's reach")
-        virtual.reset(theta0)
-        with PhysicalWorld(geometry, protocol.robot, hole_true, step_s, theta0) as physical:
-            q_h = start.copy() if operator is None else operator.reset(start)
-            q_h_dot = np.zeros(3)
-            alpha = policy.step(virtual.distance_to_nominal(theta0), tick_s, 0.0)
-            f_h = np.zeros(3)
-            contact_force = 0.0
-            k = 0
-            outcome = None
-            while outcome is None:
-                t = k * tick_s
-                q_m = trajectory.position(t)
-                if k > 0:
-                    alpha = policy.step(virtual.distance_to_nominal(virtual.theta_ik), tick_s, t)
-                q_ref = alpha * q_m + (1.0 - alpha) * q_h
-                path, rates_path = virtual.step(q_ref)
-                tip, _, _ = physical.tip_state()
-                _record(
-                    trace, k, t, q_m, q_h, q_ref, tip, alpha, virtual, f_h, contact_force, operator
-                )
-                for i in range(substeps):
-                    ts = t + (i + 1) * step_s
-                    physical.step(path[i], rates_path[i])
-                    tip, tip_vel, axis = physical.tip_state()
-                    if operator is not None:
-                        step_index = k * substeps + i + 1
-                        if step_index % frame_steps == 0:
-                            operator.perceive(camera.observe(ts, tip, axis))
-                        q_m_now = trajectory.position(ts)
-                        f_h = haptic_force(alpha, q_h, q_h_dot, q_m_now, obstacle, protocol.haptics)
-                        q_h, q_h_dot = operator.step(step_s, ts, f_h)
-                    points = physical.client.getContactPoints(physical.arm, physical.plate)
-                    outcome = judge.update(ts, tip, float(np.linalg.norm(tip_vel)), points)
-                    contact_force = judge.force_n
-                    if outcome is not None:
-                        break
-                k += 1
-            tip, _, _ = physical.tip_state()
-            if k < n_ticks:
-                _record(
-                    trace,
-                    k,
-                    judge.time_s,
-                    trajectory.position(judge.time_s),
-                    q_h,
-                    alpha * trajectory.position(judge.time_s) + (1 - alpha) * q_h,
-                    tip,
-                    alpha,
-                    virtual,
-                    f_h,
-                    contact_force,
-                    operator,
-                )
-                k += 1
+    virtual.reset(theta0)
+    physical = bench.physical_world(protocol, hole_true)
+    q_h = start.copy() if operator is None else operator.reset(start)
+    q_h_dot = np.zeros(3)
+    d_e = virtual.distance_to_nominal(theta0)
+    alpha = policy.step(d_e, tick_s, 0.0)
+    f_h = np.zeros(3)
+    contact_force = 0.0
+    tip, _, _ = physical.tip_state()
+    k = 0
+    outcome = None
+    while outcome is None:
+        t = k * tick_s
+        q_m = trajectory.position(t)
+        if k > 0:
+            alpha = policy.step(d_e, tick_s, t)  # d_e of the last reference, recorded last tick
+        q_ref = alpha * q_m + (1.0 - alpha) * q_h
+        path, rates_path = virtual.step(q_ref)
+        d_e = virtual.distance_to_nominal(virtual.theta_ik)
+        _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, d_e, f_h, contact_force, operator)
+        for i in range(substeps):
+            ts = t + (i + 1) * step_s
+            tip, tip_vel, orientation = physical.step(path[i], rates_path[i])
+            if operator is not None:
+                step_index = k * substeps + i + 1
+                if step_index % frame_steps == 0:
+                    operator.perceive(camera.observe(ts, np.array(tip), peg_axis(orientation)))
+                q_m_now = trajectory.position(ts)
+                f_h = haptic_force(alpha, q_h, q_h_dot, q_m_now, obstacle, protocol.haptics)
+                q_h, q_h_dot = operator.step(step_s, ts, f_h)
+            outcome = judge.update(ts, tip, tip_vel, physical.contact_points())
+            contact_force = judge.force_n
+            if outcome is not None:
+                break
+        k += 1
+    tip, _, _ = physical.tip_state()
+    if k < n_ticks:
+        q_m = trajectory.position(judge.time_s)
+        q_ref = alpha * q_m + (1 - alpha) * q_h
+        _record(
+            trace, k, judge.time_s, q_m, q_h, q_ref, tip, alpha, d_e, f_h, contact_force, operator
+        )
+        k += 1
 
     lateral = float(np.hypot(tip[0] - hole_true[0], tip[1] - hole_true[1]))
     result = TrialResult(
@@ -154,7 +219,7 @@ def run_trial(
     return result, Trace(arrays, goal_nominal, hole_true - (hole_nominal - goal_nominal))
 
 
-def _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, virtual, f_h, contact_force, op) -> None:
+def _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, d_e, f_h, contact_force, op) -> None:
     if k >= len(trace["t_s"]):
         return
     trace["t_s"][k] = t
@@ -163,7 +228,7 @@ def _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, virtual, f_h, contact_forc
     trace["q_ref_m"][k] = q_ref
     trace["tip_m"][k] = tip
     trace["alpha"][k] = alpha
-    trace["d_e_m"][k] = virtual.distance_to_nominal(virtual.theta_ik)
+    trace["d_e_m"][k] = d_e
     trace["f_h_n"][k] = f_h
     trace["contact_force_n"][k] = contact_force
     if op is not None:

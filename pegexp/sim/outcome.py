@@ -34,6 +34,7 @@ class OutcomeJudge:
     def __init__(self, cfg: OutcomeConfig, geometry: GeometryConfig, hole_true_m: np.ndarray):
         self.cfg = cfg
         self.hole = np.asarray(hole_true_m, dtype=float)
+        self._hole_xyz = tuple(self.hole.tolist())  # floats for the per-step checks
         self.bore_radius_m = geometry.hole_diameter_mm / 2000
         self.opening_radius_m = self.bore_radius_m + geometry.chamfer_width_mm / 1000
         self.depth_m = cfg.insertion_depth_mm / 1000
@@ -48,7 +49,7 @@ class OutcomeJudge:
 
     def face_force(self, contact_points) -> float:
         """Normal force of the contacts on the top face outside the opening, N."""
-        hx, hy, hz = self.hole.tolist()
+        hx, hy, hz = self._hole_xyz
         r2 = (self.opening_radius_m - FACE_TOLERANCE_M) ** 2
         force = 0.0
         for pt in contact_points:
@@ -57,10 +58,12 @@ class OutcomeJudge:
                 force += pt[9]
         return force
 
-    def update(
-        self, t_s: float, tip_m: np.ndarray, tip_speed_m_per_s: float, contact_points
-    ) -> str | None:
-        """Judge one physics step; returns the outcome once decided, else None."""
+    def update(self, t_s: float, tip_m, tip_velocity_m_per_s, contact_points) -> str | None:
+        """Judge one physics step; returns the outcome once decided, else None.
+
+        ``tip_m``: the peg tip (3,), m; ``tip_velocity_m_per_s``: its velocity (3,), m/s;
+        ``contact_points``: PyBullet's contact points between peg and plate.
+        """
         if self.outcome is not None:
             return self.outcome
         total = 0.0
@@ -74,13 +77,14 @@ class OutcomeJudge:
         self.force_n = total + (self.force_n - total) * keep
         self.face_force_n = face + (self.face_force_n - face) * keep
         self.peak_force_n = max(self.peak_force_n, self.force_n)
-        dx, dy = tip_m[0] - self.hole[0], tip_m[1] - self.hole[1]
+        hx, hy, hz = self._hole_xyz
+        dx, dy = tip_m[0] - hx, tip_m[1] - hy
         in_bore = dx * dx + dy * dy < self.bore_radius_m**2
-        if in_bore and tip_m[2] <= self.hole[2] - self.depth_m:
+        if in_bore and tip_m[2] <= hz - self.depth_m:
             return self._end("inserted", t_s)
         if 0 < self.cfg.collision_force_n < self.face_force_n:
             return self._end("collision", t_s)
-        if face > 0.0 and tip_speed_m_per_s < STILL_M_PER_S:
+        if face > 0.0 and float(np.linalg.norm(tip_velocity_m_per_s)) < STILL_M_PER_S:
             if self.blocked_since_s is None:
                 self.blocked_since_s = t_s
             elif t_s - self.blocked_since_s >= self.cfg.blocked_time_s:

@@ -29,6 +29,9 @@ from pegexp.sim.robot import JOINTS, mico_urdf
 PEG_LINK = 6
 TIP_LINK = 7
 DOWN = np.array([0.0, 0.0, -1.0])
+_EYE5 = np.eye(5)
+# High-level steps a virtual world remembers (about 10 kB each; a trial takes up to 300).
+STEP_MEMORY = 2000
 # Elbow-up joint angles with the peg pointing down onto (0.40, 0, -0.025) m: the IK seed.
 HOME_RAD = np.array([-2.98, 2.592, 3.467, -0.274, -2.119, -1.32])
 
@@ -52,15 +55,38 @@ def _quiet_stdout():
         os.close(saved)
 
 
+class _Client(BulletClient):
+    """A ``BulletClient`` that binds each PyBullet function to its client id once.
+
+    ``BulletClient`` builds a new ``functools.partial`` on every attribute access,
+    which cost more than many of the calls themselves.
+    """
+
+    def __getattr__(self, name: str):
+        attribute = super().__getattr__(name)
+        if name != "disconnect":
+            self.__dict__[name] = attribute
+        return attribute
+
+
 class Simulator:
-    """Owns one PyBullet client; closes it on exit."""
+    """Owns one PyBullet client; closes it on exit.
+
+    ``client_id`` is for the per-step calls, which call ``pybullet`` directly with
+    ``physicsClientId=self.client_id``: cheaper again than going through the client.
+    """
 
     def __init__(self, timestep_s: float) -> None:
         with _quiet_stdout():
-            self.client = BulletClient(connection_mode=pybullet.DIRECT)
-        self.client.setGravity(0, 0, 0)
-        self.client.setTimeStep(timestep_s)
+            self.client = _Client(connection_mode=pybullet.DIRECT)
+        self.client_id = self.client._client
+        self.timestep_s = timestep_s
         self.bodies: dict[str, int] = {}
+        self._configure()
+
+    def _configure(self) -> None:
+        self.client.setGravity(0, 0, 0)
+        self.client.setTimeStep(self.timestep_s)
 
     def load_arm(self, geometry: GeometryConfig) -> int:
         urdf = asset_file(mico_urdf(geometry), ".urdf")
@@ -122,18 +148,36 @@ class VirtualWorld(Simulator):
         self.theta = HOME_RAD.copy()  # filter state: joint angles, rad
         self.theta_dot = np.zeros(JOINTS)  # filter state: joint rates, rad/s
         self.theta_ik = HOME_RAD.copy()  # last IK solution, also the next seed
+        h = high_level_dt_s / substeps
+        # The filter's constant terms, grouped as the step's expressions group them.
+        self._h_k = h * self.filter_k
+        self._h_b = h * np.diag(self.filter_b)
+        self._h2_k = h * h * np.diag(self.filter_k)
+        self._pose_key: bytes | None = None
+        self._pose: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))
+        self._steps: dict[tuple[bytes, ...], tuple] = {}
 
     # -- kinematics ---------------------------------------------------------------------
     def _set_joints(self, theta: np.ndarray) -> None:
-        for i in range(JOINTS):
-            self.client.resetJointState(self.arm, i, float(theta[i]))
+        for i, angle in enumerate(theta.tolist()):
+            pybullet.resetJointState(self.arm, i, angle, physicsClientId=self.client_id)
 
     def tip_pose(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tip position (3,), m, and peg axis (3,) unit vector, for joint angles (6,)."""
-        self._set_joints(theta)
-        state = self.client.getLinkState(self.arm, TIP_LINK, computeForwardKinematics=True)
-        rotation = np.array(self.client.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-        return np.array(state[4]), rotation[:, 2]
+        theta = np.asarray(theta, dtype=float)
+        key = theta.tobytes()
+        # The high-level loop asks again for the angles it asked for last (d_e, then the
+        # IK seed): one remembered pose, whose angles are also the ones the arm is set to.
+        if key != self._pose_key:
+            self._set_joints(theta)
+            state = pybullet.getLinkState(
+                self.arm, TIP_LINK, computeForwardKinematics=True, physicsClientId=self.client_id
+            )
+            rotation = pybullet.getMatrixFromQuaternion(state[5])
+            self._pose = (np.array(state[4]), np.array(rotation[2::3]))
+            self._pose_key = key
+        tip, axis = self._pose
+        return tip.copy(), axis.copy()
 
     def solve_ik(
         self, target_m: np.ndarray, seed: np.ndarray, tol_m: float = 1e-6, iterations: int = 30
@@ -145,23 +189,29 @@ class VirtualWorld(Simulator):
         """
         theta = np.array(seed, dtype=float)
         zeros = [0.0] * JOINTS
-        u, v = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])  # span the plane normal to DOWN
         error_norm = math.inf
         for _ in range(iterations):
             tip, axis = self.tip_pose(theta)
             e_pos = target_m - tip
-            e_rot = np.cross(axis, DOWN)  # rotation that brings the axis onto DOWN
-            error = np.concatenate([e_pos, [u @ e_rot, v @ e_rot]])
+            # The rotation that brings the axis onto DOWN is axis x DOWN = (-a_y, a_x, 0);
+            # its x and y components are the two constrained rotations.
+            error = np.array((*e_pos.tolist(), -axis[1], axis[0]))
             error_norm = float(np.linalg.norm(e_pos))
             if error_norm < tol_m and abs(error[3]) + abs(error[4]) < 1e-6:
                 break
-            lin, ang = self.client.calculateJacobian(
-                self.arm, TIP_LINK, [0.0, 0.0, 0.0], theta.tolist(), zeros, zeros
+            lin, ang = pybullet.calculateJacobian(
+                self.arm,
+                TIP_LINK,
+                [0.0, 0.0, 0.0],
+                theta.tolist(),
+                zeros,
+                zeros,
+                physicsClientId=self.client_id,
             )
-            jac = np.vstack([np.array(lin), u @ np.array(ang), v @ np.array(ang)])
+            jac = np.array((*lin, ang[0], ang[1]))  # rows: position, rotation about x and y
             # Damping grows with the error so far-off targets stay well conditioned.
             lam2 = (self.ik_damping * min(1.0, 20 * float(np.linalg.norm(error)))) ** 2
-            step = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(5), error)
+            step = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * _EYE5, error)
             theta = theta + step
         else:  # out of iterations: report the error of the angles returned
             tip, _ = self.tip_pose(theta)
@@ -183,32 +233,49 @@ class VirtualWorld(Simulator):
         self.theta_dot = np.zeros(JOINTS)
         self.theta_ik = self.theta.copy()
 
-    def step(self, q_ref_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, q_ref_m: np.ndarray) -> tuple[list[list[float]], list[list[float]]]:
         """IK for ``q_ref_m`` then the dynamics filter over one high-level period.
 
-        Returns the filtered joint path (substeps, 6), rad, and its rates (substeps, 6), rad/s,
-        that the physical arm is to follow during the coming period (Fig. 5: a joint torque
-        loop K acting on the arm's own inertia I(theta)).
+        Returns the filtered joint path, substeps lists of 6 angles, rad, and its rates,
+        rad/s, that the physical arm is to follow during the coming period (Fig. 5: a joint
+        torque loop K acting on the arm's own inertia I(theta)).
+
+        The result is a function of ``q_ref_m`` and the filter state alone, and the
+        autonomous condition asks for the same sequence in every trial (as does the shared
+        one while alpha is exactly 1), so steps are remembered by their inputs.
         """
-        self.theta_ik, _ = self.solve_ik(q_ref_m, self.theta_ik)
-        inertia = np.array(self.client.calculateMassMatrix(self.arm, self.theta.tolist()))
+        key = (q_ref_m.tobytes(), self.theta_ik.tobytes(), self.theta.tobytes())
+        key += (self.theta_dot.tobytes(),)
+        hit = self._steps.get(key)
+        if hit is None:
+            hit = self._compute_step(q_ref_m)
+            if len(self._steps) >= STEP_MEMORY:
+                self._steps.clear()
+            self._steps[key] = hit
+        self.theta_ik, self.theta, self.theta_dot, path, rates = hit
+        return path, rates
+
+    def _compute_step(self, q_ref_m: np.ndarray):
+        theta_ik, _ = self.solve_ik(q_ref_m, self.theta_ik)
+        inertia = np.array(
+            pybullet.calculateMassMatrix(
+                self.arm, self.theta.tolist(), physicsClientId=self.client_id
+            )
+        )
         h = self.dt_s / self.substeps
         # Implicit (backward Euler) steps of I(theta) theta'' = K (theta_ik - theta) - B theta',
         # with I held over the period: stable for any gains and the arm's tiny wrist inertia.
-        k, b = np.diag(self.filter_k), np.diag(self.filter_b)
-        step_matrix = np.linalg.inv(inertia + h * b + h * h * k)
+        step_matrix = np.linalg.inv(inertia + self._h_b + self._h2_k)
+        h_k = self._h_k
         path = np.empty((self.substeps, JOINTS))
         rates = np.empty((self.substeps, JOINTS))
         theta, theta_dot = self.theta, self.theta_dot
         for i in range(self.substeps):
-            theta_dot = step_matrix @ (
-                inertia @ theta_dot + h * self.filter_k * (self.theta_ik - theta)
-            )
+            theta_dot = step_matrix @ (inertia @ theta_dot + h_k * (theta_ik - theta))
             theta = theta + h * theta_dot
             path[i] = theta
             rates[i] = theta_dot
-        self.theta, self.theta_dot = theta, theta_dot
-        return path, rates
+        return theta_ik, theta, theta_dot, path.tolist(), rates.tolist()
 
 
 class PhysicalWorld(Simulator):
@@ -223,12 +290,34 @@ class PhysicalWorld(Simulator):
         theta0: np.ndarray,
     ) -> None:
         super().__init__(timestep_s)
+        self.geometry = geometry
+        self.joints = list(range(JOINTS))
+        # (stiffness, damping, torque limit) of each joint, as floats for the per-step loop.
+        self._gains = [
+            (float(kp), float(kd), float(limit))
+            for kp, kd, limit in zip(
+                robot.joint_stiffness_nm_per_rad,
+                robot.joint_damping_nms_per_rad,
+                robot.torque_limit_nm,
+                strict=True,
+            )
+        ]
+        self._build(hole_true_m, theta0)
+
+    def reset(self, hole_true_m: np.ndarray, theta0: np.ndarray) -> None:
+        """Start again as a new world would, with the plate at ``hole_true_m`` and the arm at
+        ``theta0``: ``resetSimulation`` and the same loading, without the ~16 ms of a new
+        connection."""
+        self.client.resetSimulation()
+        self._configure()
+        self._build(hole_true_m, theta0)
+
+    def _build(self, hole_true_m: np.ndarray, theta0: np.ndarray) -> None:
         # PYBULLET-NOTES: a 2 mm breaking threshold cuts contact cost ~3x.
         self.client.setPhysicsEngineParameter(contactBreakingThreshold=0.002)
-        self.arm = self.load_arm(geometry)
-        self.plate = self.load_plate(geometry, hole_true_m)
-        self.client.changeDynamics(self.arm, PEG_LINK, lateralFriction=geometry.friction)
-        self.joints = list(range(JOINTS))
+        self.arm = self.load_arm(self.geometry)
+        self.plate = self.load_plate(self.geometry, hole_true_m)
+        self.client.changeDynamics(self.arm, PEG_LINK, lateralFriction=self.geometry.friction)
         for i in self.joints:
             self.client.resetJointState(self.arm, i, float(theta0[i]))
             self.client.changeDynamics(self.arm, i, linearDamping=0, angularDamping=0)
@@ -236,35 +325,56 @@ class PhysicalWorld(Simulator):
         self.client.setJointMotorControlArray(
             self.arm, self.joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * JOINTS
         )
-        self.kp = [float(k) for k in robot.joint_stiffness_nm_per_rad]
-        self.kd = [float(b) for b in robot.joint_damping_nms_per_rad]
-        self.torque_limit = [float(t) for t in robot.torque_limit_nm]
 
-    def step(self, theta_ref: np.ndarray, theta_dot_ref: np.ndarray) -> None:
-        """One physics step of the compliant joint controller tracking (theta_ref, its rate).
+    def step(self, theta_ref, theta_dot_ref) -> tuple[tuple, tuple, tuple]:
+        """One physics step of the compliant joint controller tracking (theta_ref, its rate),
+        each 6 angles, rad, and rates, rad/s.
+
+        Returns the tip's position (x, y, z), m, velocity, m/s, and orientation quaternion
+        (x, y, z, w) after the step, as PyBullet gives them (:func:`peg_axis` turns the
+        quaternion into the peg axis).
 
         Gravity is left out of this world: the arm's own controller compensates it
         (Kinova's torque mode does), so only the impedance to the reference acts.
+        This runs at the physics rate, so it calls PyBullet directly and works on floats.
         """
-        states = self.client.getJointStates(self.arm, self.joints)
-        # The actuators saturate: this bounds what the arm can press on the plate.
-        torques = [
-            min(limit, max(-limit, kp * (r - s[0]) + kd * (rd - s[1])))
-            for kp, kd, limit, r, rd, s in zip(
-                self.kp, self.kd, self.torque_limit, theta_ref, theta_dot_ref, states, strict=True
-            )
-        ]
-        self.client.setJointMotorControlArray(
-            self.arm, self.joints, pybullet.TORQUE_CONTROL, forces=torques
+        cid = self.client_id
+        states = pybullet.getJointStates(self.arm, self.joints, physicsClientId=cid)
+        torques = []
+        for (kp, kd, limit), r, rd, s in zip(
+            self._gains, theta_ref, theta_dot_ref, states, strict=True
+        ):
+            torque = kp * (r - s[0]) + kd * (rd - s[1])
+            # The actuators saturate: this bounds what the arm can press on the plate.
+            # (Written out, min(limit, max(-limit, torque)) costs a third of the loop.)
+            torque = torque if torque > -limit else -limit
+            torques.append(torque if torque < limit else limit)
+        pybullet.setJointMotorControlArray(
+            self.arm, self.joints, pybullet.TORQUE_CONTROL, forces=torques, physicsClientId=cid
         )
-        self.client.stepSimulation()
+        pybullet.stepSimulation(physicsClientId=cid)
+        state = pybullet.getLinkState(
+            self.arm,
+            TIP_LINK,
+            computeLinkVelocity=1,
+            computeForwardKinematics=1,
+            physicsClientId=cid,
+        )
+        return state[4], state[6], state[5]
+
+    def contact_points(self) -> tuple:
+        """PyBullet's contact points between the arm (only the peg collides) and the plate."""
+        return pybullet.getContactPoints(self.arm, self.plate, physicsClientId=self.client_id)
 
     def tip_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Physical tip position (3,), m, velocity (3,), m/s, and peg axis (3,), unit."""
         state = self.client.getLinkState(
             self.arm, TIP_LINK, computeLinkVelocity=1, computeForwardKinematics=1
         )
-        x, y, z, w = state[5]
-        # Third column of the rotation matrix of quaternion (x, y, z, w).
-        axis = np.array((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
-        return np.array(state[4]), np.array(state[6]), axis
+        return np.array(state[4]), np.array(state[6]), peg_axis(state[5])
+
+
+def peg_axis(quaternion: tuple[float, float, float, float]) -> np.ndarray:
+    """(3,) unit peg axis, toward the tip: the third column of the rotation of (x, y, z, w)."""
+    x, y, z, w = quaternion
+    return np.array((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
