@@ -169,7 +169,6 @@ def run_trial(
     alpha = policy.step(d_e, tick_s, 0.0)
     f_h = np.zeros(3)
     contact_force = 0.0
-    tip, _, _ = physical.tip_state()
     k = 0
     outcome = None
     while outcome is None:
@@ -180,18 +179,24 @@ def run_trial(
         q_ref = alpha * q_m + (1.0 - alpha) * q_h
         path, rates_path = virtual.step(q_ref)
         d_e = virtual.distance_to_nominal(virtual.theta_ik)
+        tip, _, _ = physical.tip_motion()
         _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, d_e, f_h, contact_force, operator)
         for i in range(substeps):
             ts = t + (i + 1) * step_s
-            tip, tip_vel, orientation = physical.step(path[i], rates_path[i])
-            if operator is not None:
-                step_index = k * substeps + i + 1
-                if step_index % frame_steps == 0:
+            physical.step(path[i], rates_path[i])
+            frame = operator is not None and (k * substeps + i + 1) % frame_steps == 0
+            if not frame and physical.peg_clear_of_plate():
+                # Nothing touches the plate or enters the hole: the judge needs no tip.
+                outcome = judge.update(ts, None, None, ())
+            else:
+                tip, tip_vel, orientation = physical.tip_motion()
+                if frame:
                     operator.perceive(camera.observe(ts, np.array(tip), peg_axis(orientation)))
+                outcome = judge.update(ts, tip, tip_vel, physical.contact_points())
+            if operator is not None:
                 q_m_now = trajectory.position(ts)
                 f_h = haptic_force(alpha, q_h, q_h_dot, q_m_now, obstacle, protocol.haptics)
                 q_h, q_h_dot = operator.step(step_s, ts, f_h)
-            outcome = judge.update(ts, tip, tip_vel, physical.contact_points())
             contact_force = judge.force_n
             if outcome is not None:
                 break

@@ -38,6 +38,7 @@ def asset_file(text: str, suffix: str) -> Path:
     return path
 
 
+@functools.lru_cache(maxsize=8)  # every trial loads it; the text takes ~0.5 ms to write
 def holed_plate_obj(geometry: GeometryConfig) -> str:
     """OBJ text of a square plate with a chamfered through-hole, one convex ``o`` block per sector.
 

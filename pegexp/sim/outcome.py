@@ -62,7 +62,9 @@ class OutcomeJudge:
         """Judge one physics step; returns the outcome once decided, else None.
 
         ``tip_m``: the peg tip (3,), m; ``tip_velocity_m_per_s``: its velocity (3,), m/s;
-        ``contact_points``: PyBullet's contact points between peg and plate.
+        ``contact_points``: PyBullet's contact points between peg and plate. ``tip_m`` None
+        says the peg is known to be clear above the plate (then there are no contact points
+        and the velocity is not needed).
         """
         if self.outcome is not None:
             return self.outcome
@@ -77,11 +79,12 @@ class OutcomeJudge:
         self.force_n = total + (self.force_n - total) * keep
         self.face_force_n = face + (self.face_force_n - face) * keep
         self.peak_force_n = max(self.peak_force_n, self.force_n)
-        hx, hy, hz = self._hole_xyz
-        dx, dy = tip_m[0] - hx, tip_m[1] - hy
-        in_bore = dx * dx + dy * dy < self.bore_radius_m**2
-        if in_bore and tip_m[2] <= hz - self.depth_m:
-            return self._end("inserted", t_s)
+        if tip_m is not None:
+            hx, hy, hz = self._hole_xyz
+            dx, dy = tip_m[0] - hx, tip_m[1] - hy
+            in_bore = dx * dx + dy * dy < self.bore_radius_m**2
+            if in_bore and tip_m[2] <= hz - self.depth_m:
+                return self._end("inserted", t_s)
         if 0 < self.cfg.collision_force_n < self.face_force_n:
             return self._end("collision", t_s)
         if face > 0.0 and float(np.linalg.norm(tip_velocity_m_per_s)) < STILL_M_PER_S:

@@ -58,6 +58,14 @@ def dh_table() -> tuple[tuple[float, float, float, float], ...]:
     )
 
 
+def reach_bound_m(geometry: GeometryConfig) -> float:
+    """An upper bound on the distance from any joint axis to any point of the peg, m: every
+    DH segment, the peg and its radius laid end to end. Turning the joints by dtheta_i moves
+    every point of the peg by at most this times sum |dtheta_i|."""
+    segments = sum(abs(d) + abs(a) for _, d, a, _ in dh_table())
+    return segments + (geometry.peg_length_mm + geometry.peg_diameter_mm / 2) / 1000
+
+
 def _fixed_transform(d: float, a: float, alpha: float) -> np.ndarray:
     """Tz(d) Tx(a) Rx(alpha): the constant part of one standard DH row."""
     ca, sa = math.cos(alpha), math.sin(alpha)
@@ -102,6 +110,7 @@ def _inertial(mass: float, com: np.ndarray, inertia: tuple[float, float, float])
     )
 
 
+@functools.lru_cache(maxsize=8)  # every trial loads it; the text takes ~0.2 ms to write
 def mico_urdf(geometry: GeometryConfig) -> str:
     """URDF text of the MICO with the peg: links base, link1..link6, peg, tip.
 

@@ -24,12 +24,15 @@ from pybullet_utils.bullet_client import BulletClient
 
 from pegexp.sim.assets import asset_file, holed_plate_obj
 from pegexp.sim.config import GeometryConfig, RobotConfig
-from pegexp.sim.robot import JOINTS, mico_urdf
+from pegexp.sim.robot import JOINTS, mico_urdf, reach_bound_m
 
 PEG_LINK = 6
 TIP_LINK = 7
 DOWN = np.array([0.0, 0.0, -1.0])
 _EYE5 = np.eye(5)
+# Contact points live within the 2 mm breaking threshold (and the plate's 0.1 mm margin):
+# a peg this far above the plate has none.
+PLATE_CLEARANCE_M = 0.01
 # High-level steps a virtual world remembers (about 10 kB each; a trial takes up to 300).
 STEP_MEMORY = 2000
 # Elbow-up joint angles with the peg pointing down onto (0.40, 0, -0.025) m: the IK seed.
@@ -156,6 +159,7 @@ class VirtualWorld(Simulator):
         self._pose_key: bytes | None = None
         self._pose: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))
         self._steps: dict[tuple[bytes, ...], tuple] = {}
+        self._distances: dict[bytes, float] = {}
 
     # -- kinematics ---------------------------------------------------------------------
     def _set_joints(self, theta: np.ndarray) -> None:
@@ -221,11 +225,22 @@ class VirtualWorld(Simulator):
     def distance_to_nominal(self, theta: np.ndarray) -> float:
         """d_e for the arm at ``theta``: signed tip height above the nominal surface, or the
         closest distance of the peg to the nominal plate ('closest' mode), m."""
-        tip, _ = self.tip_pose(theta)
-        if self.d_e_mode == "height":
-            return float(tip[2] - self.surface_z_m)
-        points = self.client.getClosestPoints(self.arm, self.plate, 1.0, linkIndexA=PEG_LINK)
-        return min((pt[8] for pt in points), default=1.0)
+        theta = np.asarray(theta, dtype=float)
+        key = theta.tobytes()
+        d_e = self._distances.get(key)
+        if d_e is None:  # remembered, as the steps are
+            tip, _ = self.tip_pose(theta)
+            if self.d_e_mode == "height":
+                d_e = float(tip[2] - self.surface_z_m)
+            else:
+                points = self.client.getClosestPoints(
+                    self.arm, self.plate, 1.0, linkIndexA=PEG_LINK
+                )
+                d_e = min((pt[8] for pt in points), default=1.0)
+            if len(self._distances) >= STEP_MEMORY:
+                self._distances.clear()
+            self._distances[key] = d_e
+        return d_e
 
     # -- one high-level step ------------------------------------------------------------------
     def reset(self, theta: np.ndarray) -> None:
@@ -302,6 +317,9 @@ class PhysicalWorld(Simulator):
                 strict=True,
             )
         ]
+        self._reach_m = reach_bound_m(geometry)
+        self._peg_length_m = geometry.peg_length_mm / 1000
+        self._peg_radius_m = geometry.peg_diameter_mm / 2000
         self._build(hole_true_m, theta0)
 
     def reset(self, hole_true_m: np.ndarray, theta0: np.ndarray) -> None:
@@ -317,6 +335,7 @@ class PhysicalWorld(Simulator):
         self.client.setPhysicsEngineParameter(contactBreakingThreshold=0.002)
         self.arm = self.load_arm(self.geometry)
         self.plate = self.load_plate(self.geometry, hole_true_m)
+        self.plate_top_z_m = float(hole_true_m[2])
         self.client.changeDynamics(self.arm, PEG_LINK, lateralFriction=self.geometry.friction)
         for i in self.joints:
             self.client.resetJointState(self.arm, i, float(theta0[i]))
@@ -325,24 +344,28 @@ class PhysicalWorld(Simulator):
         self.client.setJointMotorControlArray(
             self.arm, self.joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * JOINTS
         )
+        self._read_joints()
+        self.tip_motion()
 
-    def step(self, theta_ref, theta_dot_ref) -> tuple[tuple, tuple, tuple]:
+    def _read_joints(self) -> None:
+        self._joint_states = pybullet.getJointStates(
+            self.arm, self.joints, physicsClientId=self.client_id
+        )
+
+    def step(self, theta_ref, theta_dot_ref) -> None:
         """One physics step of the compliant joint controller tracking (theta_ref, its rate),
         each 6 angles, rad, and rates, rad/s.
-
-        Returns the tip's position (x, y, z), m, velocity, m/s, and orientation quaternion
-        (x, y, z, w) after the step, as PyBullet gives them (:func:`peg_axis` turns the
-        quaternion into the peg axis).
 
         Gravity is left out of this world: the arm's own controller compensates it
         (Kinova's torque mode does), so only the impedance to the reference acts.
         This runs at the physics rate, so it calls PyBullet directly and works on floats.
+        The joints are read after each step (and once built), for this step's torques and
+        for :meth:`peg_clear_of_plate`: move the arm only through this class.
         """
         cid = self.client_id
-        states = pybullet.getJointStates(self.arm, self.joints, physicsClientId=cid)
         torques = []
         for (kp, kd, limit), r, rd, s in zip(
-            self._gains, theta_ref, theta_dot_ref, states, strict=True
+            self._gains, theta_ref, theta_dot_ref, self._joint_states, strict=True
         ):
             torque = kp * (r - s[0]) + kd * (rd - s[1])
             # The actuators saturate: this bounds what the arm can press on the plate.
@@ -353,14 +376,35 @@ class PhysicalWorld(Simulator):
             self.arm, self.joints, pybullet.TORQUE_CONTROL, forces=torques, physicsClientId=cid
         )
         pybullet.stepSimulation(physicsClientId=cid)
+        self._read_joints()
+
+    def tip_motion(self) -> tuple[tuple, tuple, tuple]:
+        """The tip's position (x, y, z), m, velocity, m/s, and orientation quaternion
+        (x, y, z, w), as PyBullet gives them (:func:`peg_axis` makes the peg axis)."""
         state = pybullet.getLinkState(
             self.arm,
             TIP_LINK,
             computeLinkVelocity=1,
             computeForwardKinematics=1,
-            physicsClientId=cid,
+            physicsClientId=self.client_id,
         )
+        x, y, _, _ = state[5]
+        axis_z = 1 - 2 * (x * x + y * y)  # as peg_axis
+        # The peg runs from the tip back along -axis: its lowest point, radius included.
+        lowest = state[4][2] - self._peg_length_m * max(axis_z, 0.0) - self._peg_radius_m
+        self._seen = (lowest, [s[0] for s in self._joint_states])
         return state[4], state[6], state[5]
+
+    def peg_clear_of_plate(self) -> bool:
+        """Whether every point of the peg is certainly more than ``PLATE_CLEARANCE_M`` above
+        the plate's top face (so there is no contact point and the peg is not in the hole),
+        known without asking PyBullet: the peg's lowest point at the last :meth:`tip_motion`,
+        less the most the joints' turns since then can have moved it."""
+        lowest, angles = self._seen
+        turned = 0.0
+        for s, angle in zip(self._joint_states, angles, strict=True):
+            turned += abs(s[0] - angle)
+        return lowest - self._reach_m * turned > self.plate_top_z_m + PLATE_CLEARANCE_M
 
     def contact_points(self) -> tuple:
         """PyBullet's contact points between the arm (only the peg collides) and the plate."""
@@ -368,10 +412,8 @@ class PhysicalWorld(Simulator):
 
     def tip_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Physical tip position (3,), m, velocity (3,), m/s, and peg axis (3,), unit."""
-        state = self.client.getLinkState(
-            self.arm, TIP_LINK, computeLinkVelocity=1, computeForwardKinematics=1
-        )
-        return np.array(state[4]), np.array(state[6]), peg_axis(state[5])
+        position, velocity, orientation = self.tip_motion()
+        return np.array(position), np.array(velocity), peg_axis(orientation)
 
 
 def peg_axis(quaternion: tuple[float, float, float, float]) -> np.ndarray:
