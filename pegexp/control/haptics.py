@@ -133,7 +133,9 @@ def haptic_force(
     fy = -k * (hy - my) - b * vy
     fz = -k * (hz - mz) - b * vz
     if obstacle is not None:
-        for obs in obstacle if isinstance(obstacle, Sequence) else (obstacle,):
+        # (The plate first: checking for a Sequence ABC is slow at the haptic rate.)
+        single = isinstance(obstacle, PlateObstacle) or not isinstance(obstacle, Sequence)
+        for obs in (obstacle,) if single else obstacle:
             if isinstance(obs, PlateObstacle):
                 fz += kv * obs.depth_m(hx, hy, hz)
             else:
@@ -146,10 +148,7 @@ def haptic_force(
 
 def _xyz(v: ArrayLike) -> tuple[float, float, float]:
     """Three floats from a (3,) vector, cheaply (``tolist`` avoids numpy scalars)."""
-    if isinstance(v, np.ndarray):
-        x, y, z = v.tolist()
-    else:
-        x, y, z = v
+    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise ValueError(f"non-finite vector {v!r}")
     return float(x), float(y), float(z)

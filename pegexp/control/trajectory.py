@@ -173,6 +173,10 @@ class MachineTrajectory:
         vel.setflags(write=False)
         self._pos_tab = pos
         self._vel_tab = vel
+        # The same tables as rows of floats: a scalar lookup runs at the haptic rate, and
+        # interpolating three floats costs a third of the same on (3,) arrays.
+        self._pos_rows = pos.tolist()
+        self._vel_rows = vel.tolist()
         self._inv_table_step = (n_tab - 1) / self.duration_s
         self._last = n_tab - 1
         self._start = wp[0].copy()
@@ -219,12 +223,12 @@ class MachineTrajectory:
 
     def position(self, t_s: ArrayLike) -> np.ndarray:
         """q_m(t), m: (3,) for a float ``t_s``, (k, 3) for (k,) times."""
-        return self._lookup(t_s, self._pos_tab, self._start, self._goal)
+        return self._lookup(t_s, self._pos_tab, self._pos_rows, self._start, self._goal)
 
     def velocity(self, t_s: ArrayLike) -> np.ndarray:
         """q̇_m(t), m/s: (3,) for a float ``t_s``, (k, 3) for (k,) times; zero outside [0, T]."""
         zero = np.zeros(3)
-        return self._lookup(t_s, self._vel_tab, zero, zero)
+        return self._lookup(t_s, self._vel_tab, self._vel_rows, zero, zero)
 
     def path_points_m(self, n: int = 500) -> np.ndarray:
         """(n, 3) points evenly spaced in arc length along the path, m (for figures)."""
@@ -233,9 +237,14 @@ class MachineTrajectory:
         return pos
 
     def _lookup(
-        self, t_s: ArrayLike, table: np.ndarray, before: np.ndarray, after: np.ndarray
+        self,
+        t_s: ArrayLike,
+        table: np.ndarray,
+        rows: list[list[float]],
+        before: np.ndarray,
+        after: np.ndarray,
     ) -> np.ndarray:
-        if isinstance(t_s, float | int):
+        if type(t_s) is float or isinstance(t_s, float | int):
             t = float(t_s)
         else:
             t_arr = np.asarray(t_s, dtype=float)
@@ -248,8 +257,9 @@ class MachineTrajectory:
             return after.copy()
         x = t * self._inv_table_step
         i = min(int(x), self._last - 1)
-        p = table[i]
-        return p + (x - i) * (table[i + 1] - p)
+        f = x - i
+        (px, py, pz), (qx, qy, qz) = rows[i], rows[i + 1]
+        return np.array((px + f * (qx - px), py + f * (qy - py), pz + f * (qz - pz)))
 
     def _lookup_many(
         self, t: np.ndarray, table: np.ndarray, before: np.ndarray, after: np.ndarray

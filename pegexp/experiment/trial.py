@@ -52,26 +52,19 @@ class _Bench:
     Connecting a PyBullet client costs ~16 ms and the machine trajectory ~45 ms, more
     than many trials' loops. The virtual world is the same in every trial (it knows only
     the nominal scene) and is reset per trial; the physical world is rebuilt per trial
-    through ``resetSimulation``, which gives the same world as a new client.
+    through ``resetSimulation``, which gives the same world as a new client. A forked
+    worker keeps the data (trajectory, start pose, remembered virtual steps) and makes
+    its own clients.
     """
 
     def __init__(self, protocol: Protocol, key: tuple) -> None:
         self.key = key
-        rates = protocol.rates
-        substeps = round(rates.physics_hz / rates.high_level_hz)
-        tick_s = 1.0 / rates.high_level_hz
+        self.pid = os.getpid()
         hole_nominal = np.array(protocol.scene.hole_position_mm) * MM
         goal_nominal = hole_nominal - np.array([0.0, 0.0, protocol.scene.goal_depth_mm * MM])
         self.trajectory = MachineTrajectory.from_config(protocol.trajectory, goal_nominal)
         start = self.trajectory.position(0.0)
-        self.virtual = VirtualWorld(
-            protocol.geometry,
-            protocol.robot,
-            hole_nominal,
-            tick_s,
-            substeps,
-            protocol.scene.d_e_mode,
-        )
+        self.virtual = self._virtual_world(protocol)
         self.physical: PhysicalWorld | None = None
         try:
             self.theta0, err = self.virtual.solve_ik(start, HOME_RAD, iterations=200)
@@ -80,6 +73,26 @@ class _Bench:
         except BaseException:
             self.close()
             raise
+
+    @staticmethod
+    def _virtual_world(protocol: Protocol) -> VirtualWorld:
+        rates = protocol.rates
+        return VirtualWorld(
+            protocol.geometry,
+            protocol.robot,
+            np.array(protocol.scene.hole_position_mm) * MM,
+            1.0 / rates.high_level_hz,
+            round(rates.physics_hz / rates.high_level_hz),
+            protocol.scene.d_e_mode,
+        )
+
+    def adopt(self, protocol: Protocol) -> None:
+        """In a forked child: clients of its own (the parent's are not), the same data."""
+        inherited = self.virtual
+        self.virtual = self._virtual_world(protocol)
+        self.virtual.share_memory_of(inherited)
+        self.physical = None
+        self.pid = os.getpid()
 
     def physical_world(self, protocol: Protocol, hole_true_m: np.ndarray) -> PhysicalWorld:
         if self.physical is None:
@@ -101,27 +114,23 @@ _bench: _Bench | None = None
 
 
 def _bench_for(protocol: Protocol) -> _Bench:
-    """This process's bench for ``protocol``'s set-up (one kept; a forked child makes its own)."""
+    """This process's bench for ``protocol``'s set-up; one is kept."""
     global _bench
-    key = (
-        os.getpid(),
-        protocol.geometry,
-        protocol.robot,
-        protocol.rates,
-        protocol.scene,
-        protocol.trajectory,
-    )
-    if _bench is None or _bench.key != key:
-        if _bench is not None and _bench.key[0] == key[0]:
-            _bench.close()
-        _bench = None
-        _bench = _Bench(protocol, key)
+    key = (protocol.geometry, protocol.robot, protocol.rates, protocol.scene, protocol.trajectory)
+    if _bench is not None and _bench.key == key:
+        if _bench.pid != os.getpid():
+            _bench.adopt(protocol)
+        return _bench
+    if _bench is not None and _bench.pid == os.getpid():
+        _bench.close()
+    _bench = None
+    _bench = _Bench(protocol, key)
     return _bench
 
 
 @atexit.register
 def _close_bench() -> None:
-    if _bench is not None and _bench.key[0] == os.getpid():
+    if _bench is not None and _bench.pid == os.getpid():
         _bench.close()
 
 

@@ -242,6 +242,12 @@ class VirtualWorld(Simulator):
             self._distances[key] = d_e
         return d_e
 
+    def share_memory_of(self, other: VirtualWorld) -> None:
+        """Use the remembered steps and distances of ``other``, a world of the same set-up
+        (as in a forked worker, whose inherited world's client is not its own)."""
+        self._steps = other._steps
+        self._distances = other._distances
+
     # -- one high-level step ------------------------------------------------------------------
     def reset(self, theta: np.ndarray) -> None:
         self.theta = np.array(theta, dtype=float)
@@ -401,10 +407,13 @@ class PhysicalWorld(Simulator):
         known without asking PyBullet: the peg's lowest point at the last :meth:`tip_motion`,
         less the most the joints' turns since then can have moved it."""
         lowest, angles = self._seen
+        margin = lowest - (self.plate_top_z_m + PLATE_CLEARANCE_M)
+        if margin <= 0.0:  # near the plate already (inserting, pressing): no need to add up
+            return False
         turned = 0.0
         for s, angle in zip(self._joint_states, angles, strict=True):
             turned += abs(s[0] - angle)
-        return lowest - self._reach_m * turned > self.plate_top_z_m + PLATE_CLEARANCE_M
+        return self._reach_m * turned < margin
 
     def contact_points(self) -> tuple:
         """PyBullet's contact points between the arm (only the peg collides) and the plate."""
