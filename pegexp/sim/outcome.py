@@ -87,7 +87,7 @@ class OutcomeJudge:
                 return self._end("inserted", t_s)
         if 0 < self.cfg.collision_force_n < self.face_force_n:
             return self._end("collision", t_s)
-        if face > 0.0 and float(np.linalg.norm(tip_velocity_m_per_s)) < STILL_M_PER_S:
+        if face > 0.0 and _speed(tip_velocity_m_per_s) < STILL_M_PER_S:
             if self.blocked_since_s is None:
                 self.blocked_since_s = t_s
             elif t_s - self.blocked_since_s >= self.cfg.blocked_time_s:
@@ -102,3 +102,9 @@ class OutcomeJudge:
         self.outcome = outcome
         self.time_s = t_s
         return outcome
+
+
+def _speed(velocity) -> float:
+    """np.linalg.norm of a (3,) velocity, as it computes it (sqrt of the dot product)."""
+    v = np.asarray(velocity, dtype=float)
+    return math.sqrt(v.dot(v))

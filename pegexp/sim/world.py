@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections import OrderedDict
 from contextlib import contextmanager
 
 import numpy as np
@@ -33,10 +34,30 @@ _EYE5 = np.eye(5)
 # Contact points live within the 2 mm breaking threshold (and the plate's 0.1 mm margin):
 # a peg this far above the plate has none.
 PLATE_CLEARANCE_M = 0.01
-# High-level steps a virtual world remembers (about 10 kB each; a trial takes up to 300).
-STEP_MEMORY = 2000
+# High-level steps (and d_e values) a virtual world remembers, least recently used out:
+# about 5 kB each; the autonomous sequence, used by every trial, is up to 300 long.
+STEP_MEMORY = 1000
 # Elbow-up joint angles with the peg pointing down onto (0.40, 0, -0.025) m: the IK seed.
 HOME_RAD = np.array([-2.98, 2.592, 3.467, -0.274, -2.119, -1.32])
+
+
+def _recall(memory: OrderedDict, key):
+    value = memory.get(key)
+    if value is not None:
+        memory.move_to_end(key)
+    return value
+
+
+def _remember(memory: OrderedDict, key, value) -> None:
+    memory[key] = value
+    if len(memory) > STEP_MEMORY:
+        memory.popitem(last=False)
+
+
+def _norm(v: np.ndarray) -> float:
+    """np.linalg.norm of a vector, as it computes it (sqrt of the dot product), less its
+    overhead."""
+    return math.sqrt(v.dot(v))
 
 
 @contextmanager
@@ -158,8 +179,8 @@ class VirtualWorld(Simulator):
         self._h2_k = h * h * np.diag(self.filter_k)
         self._pose_key: bytes | None = None
         self._pose: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))
-        self._steps: dict[tuple[bytes, ...], tuple] = {}
-        self._distances: dict[bytes, float] = {}
+        self._steps: OrderedDict[tuple[bytes, ...], tuple] = OrderedDict()
+        self._distances: OrderedDict[bytes, float] = OrderedDict()
 
     # -- kinematics ---------------------------------------------------------------------
     def _set_joints(self, theta: np.ndarray) -> None:
@@ -199,9 +220,10 @@ class VirtualWorld(Simulator):
             e_pos = target_m - tip
             # The rotation that brings the axis onto DOWN is axis x DOWN = (-a_y, a_x, 0);
             # its x and y components are the two constrained rotations.
-            error = np.array((*e_pos.tolist(), -axis[1], axis[0]))
-            error_norm = float(np.linalg.norm(e_pos))
-            if error_norm < tol_m and abs(error[3]) + abs(error[4]) < 1e-6:
+            ax, ay, _ = axis.tolist()
+            error = np.array((*e_pos.tolist(), -ay, ax))
+            error_norm = _norm(e_pos)
+            if error_norm < tol_m and abs(ay) + abs(ax) < 1e-6:
                 break
             lin, ang = pybullet.calculateJacobian(
                 self.arm,
@@ -214,12 +236,12 @@ class VirtualWorld(Simulator):
             )
             jac = np.array((*lin, ang[0], ang[1]))  # rows: position, rotation about x and y
             # Damping grows with the error so far-off targets stay well conditioned.
-            lam2 = (self.ik_damping * min(1.0, 20 * float(np.linalg.norm(error)))) ** 2
+            lam2 = (self.ik_damping * min(1.0, 20 * _norm(error))) ** 2
             step = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * _EYE5, error)
             theta = theta + step
         else:  # out of iterations: report the error of the angles returned
             tip, _ = self.tip_pose(theta)
-            error_norm = float(np.linalg.norm(target_m - tip))
+            error_norm = _norm(target_m - tip)
         return theta, error_norm
 
     def distance_to_nominal(self, theta: np.ndarray) -> float:
@@ -227,7 +249,7 @@ class VirtualWorld(Simulator):
         closest distance of the peg to the nominal plate ('closest' mode), m."""
         theta = np.asarray(theta, dtype=float)
         key = theta.tobytes()
-        d_e = self._distances.get(key)
+        d_e = _recall(self._distances, key)
         if d_e is None:  # remembered, as the steps are
             tip, _ = self.tip_pose(theta)
             if self.d_e_mode == "height":
@@ -237,9 +259,7 @@ class VirtualWorld(Simulator):
                     self.arm, self.plate, 1.0, linkIndexA=PEG_LINK
                 )
                 d_e = min((pt[8] for pt in points), default=1.0)
-            if len(self._distances) >= STEP_MEMORY:
-                self._distances.clear()
-            self._distances[key] = d_e
+            _remember(self._distances, key, d_e)
         return d_e
 
     def share_memory_of(self, other: VirtualWorld) -> None:
@@ -267,14 +287,12 @@ class VirtualWorld(Simulator):
         """
         key = (q_ref_m.tobytes(), self.theta_ik.tobytes(), self.theta.tobytes())
         key += (self.theta_dot.tobytes(),)
-        hit = self._steps.get(key)
+        hit = _recall(self._steps, key)
         if hit is None:
             hit = self._compute_step(q_ref_m)
-            if len(self._steps) >= STEP_MEMORY:
-                self._steps.clear()
-            self._steps[key] = hit
+            _remember(self._steps, key, hit)
         self.theta_ik, self.theta, self.theta_dot, path, rates = hit
-        return path, rates
+        return path.tolist(), rates.tolist()
 
     def _compute_step(self, q_ref_m: np.ndarray):
         theta_ik, _ = self.solve_ik(q_ref_m, self.theta_ik)
@@ -292,11 +310,12 @@ class VirtualWorld(Simulator):
         rates = np.empty((self.substeps, JOINTS))
         theta, theta_dot = self.theta, self.theta_dot
         for i in range(self.substeps):
-            theta_dot = step_matrix @ (inertia @ theta_dot + h_k * (theta_ik - theta))
+            # np.dot is matmul's BLAS call (gemv) for these shapes, with less overhead.
+            theta_dot = np.dot(step_matrix, np.dot(inertia, theta_dot) + h_k * (theta_ik - theta))
             theta = theta + h * theta_dot
             path[i] = theta
             rates[i] = theta_dot
-        return theta_ik, theta, theta_dot, path.tolist(), rates.tolist()
+        return theta_ik, theta, theta_dot, path, rates
 
 
 class PhysicalWorld(Simulator):
