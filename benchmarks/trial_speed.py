@@ -106,7 +106,10 @@ def main() -> None:
     protocol = Protocol()
     dx, dz = args.offset_x_mm * MM, args.offset_z_mm * MM
 
-    timed_trial(protocol, dx, dz)  # warm-up: imports, asset files, trajectory tables
+    # Warm-up. The first trial of a process also builds what later trials of the same
+    # set-up reuse (PyBullet clients, machine trajectory, start pose, the virtual world's
+    # remembered steps); its time is printed too.
+    cold_s, _, _ = timed_trial(protocol, dx, dz)
     trial_s, sim_s, steps = [], None, None
     for _ in range(args.repeats):
         wall, result, trace = timed_trial(protocol, dx, dz)
@@ -131,6 +134,7 @@ def main() -> None:
     print(f"  bare run: {phases[0][1]} steps peg far above, {phases[1][1]} at the final pose")
     print(f"  trial wall time   median {trial_med * 1e3:7.1f} ms of {args.repeats}")
     print(f"  bare steps        median {bare_med * 1e3:7.1f} ms of {args.repeats}")
+    print(f"  first trial of the process  {cold_s * 1e3:7.1f} ms (not in the medians)")
     print(f"real-time factor  {rtf:6.1f}   (target >= {TARGET_RTF:g})")
     print(f"trial / bare      {ratio:6.2f}   (target <= {TARGET_RATIO:g})")
     if args.profile:
