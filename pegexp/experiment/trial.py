@@ -177,7 +177,6 @@ def run_trial(
     d_e = virtual.distance_to_nominal(theta0)
     alpha = policy.step(d_e, tick_s, 0.0)
     f_h = np.zeros(3)
-    contact_force = 0.0
     k = 0
     outcome = None
     while outcome is None:
@@ -189,10 +188,10 @@ def run_trial(
         path, rates_path = virtual.step(q_ref)
         d_e = virtual.distance_to_nominal(virtual.theta_ik)
         tip, _, _ = physical.tip_motion()
-        _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, d_e, f_h, contact_force, operator)
-        for i in range(substeps):
+        _record(trace, k, t, q_m, q_h, q_ref, tip, alpha, d_e, f_h, judge.force_n, operator)
+        for i, (theta_ref, theta_dot_ref) in enumerate(zip(path, rates_path, strict=True)):
             ts = t + (i + 1) * step_s
-            physical.step(path[i], rates_path[i])
+            physical.step(theta_ref, theta_dot_ref)
             frame = operator is not None and (k * substeps + i + 1) % frame_steps == 0
             if not frame and physical.peg_clear_of_plate():
                 # Nothing touches the plate or enters the hole: the judge needs no tip.
@@ -206,7 +205,6 @@ def run_trial(
                 q_m_now = trajectory.position(ts)
                 f_h = haptic_force(alpha, q_h, q_h_dot, q_m_now, obstacle, protocol.haptics)
                 q_h, q_h_dot = operator.step(step_s, ts, f_h)
-            contact_force = judge.force_n
             if outcome is not None:
                 break
         k += 1
@@ -215,7 +213,7 @@ def run_trial(
         q_m = trajectory.position(judge.time_s)
         q_ref = alpha * q_m + (1 - alpha) * q_h
         _record(
-            trace, k, judge.time_s, q_m, q_h, q_ref, tip, alpha, d_e, f_h, contact_force, operator
+            trace, k, judge.time_s, q_m, q_h, q_ref, tip, alpha, d_e, f_h, judge.force_n, operator
         )
         k += 1
 
