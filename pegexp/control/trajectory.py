@@ -244,7 +244,7 @@ class MachineTrajectory:
         before: np.ndarray,
         after: np.ndarray,
     ) -> np.ndarray:
-        if type(t_s) is float or isinstance(t_s, float | int):
+        if isinstance(t_s, float | int):
             t = float(t_s)
         else:
             t_arr = np.asarray(t_s, dtype=float)
