@@ -140,7 +140,8 @@ def run_trial(
     """Run one trial; a pure function of its arguments.
 
     ``offset_x_m``, ``offset_z_m``: the goal error Δ_e (x, 0, z), m, known only to
-    the physical world. ``seed`` seeds the operator's variability.
+    the physical world. ``seed`` seeds the operator's variability. The worlds stay open
+    for the next trial in this process (see :class:`_Bench`) and close at its exit.
     """
     cond = protocol.conditions[condition]
     geometry, rates = protocol.geometry, protocol.rates
