@@ -115,6 +115,42 @@ def test_percepts_reach_awareness_only_after_the_visual_delay():
     assert eyes.view.alpha == 0.7
 
 
+# -- how it acts -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("alpha", [0.2, 0.5, 0.65])
+def test_in_charge_the_hand_goes_where_eq_1_puts_the_robot_on_the_intent(protocol, alpha):
+    """Once alpha is felt, blending the plan with the hand target gives the intended q_ref."""
+    goal = np.array([0.4, 0.0, -0.025])
+    plan = MachineTrajectory.from_config(protocol.trajectory, goal)
+    op = make_operator(protocol.operator, "expert", plan, np.random.default_rng(0))
+    op.reset(plan.position(0.0))
+    t = plan.duration_s + 1.0
+    op.watch(View(t, plan.goal_m, alpha))
+    for k in range(2000):  # 2 s: the felt alpha settles (reflex time 0.1 s)
+        op.step(1e-3, t + k * 1e-3, np.zeros(3))
+    op.mode = "align"
+    intent = plan.goal_m + np.array([0.02, -0.01, 0.015])
+    op.moves.hold(intent)
+    hand = op._hand_target(t + 2.0)
+    np.testing.assert_allclose(alpha * plan.goal_m + (1 - alpha) * hand, intent, atol=1e-6)
+
+
+def test_with_little_authority_the_hand_leads_at_most_1_over_min_share(protocol):
+    goal = np.array([0.4, 0.0, -0.025])
+    plan = MachineTrajectory.from_config(protocol.trajectory, goal)
+    op = make_operator(protocol.operator, "expert", plan, np.random.default_rng(0))
+    op.reset(plan.position(0.0))
+    t = plan.duration_s + 1.0
+    op.watch(View(t, plan.goal_m, 0.97))
+    for k in range(2000):
+        op.step(1e-3, t + k * 1e-3, np.zeros(3))
+    want = np.array([0.03, 0.0, 0.0])
+    op.moves.hold(plan.goal_m + want)
+    lead = op._hand_target(t + 2.0) - plan.goal_m
+    np.testing.assert_allclose(lead, want / protocol.operator.expert.min_share, rtol=1e-9)
+
+
 # -- determinism --------------------------------------------------------------------------
 
 
