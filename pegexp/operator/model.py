@@ -5,9 +5,10 @@ haptic-gain sweep drives them in a cursor task):
 
 * :class:`Eyes`: percepts reach awareness a visual reaction delay after the
   frame was taken;
-* :class:`Submovements`: the intended hand position moves in minimum-jerk
-  submovements (Flash & Hogan 1985) whose durations follow Fitts' law and
-  whose endpoints scatter in proportion to their size (Harris & Wolpert 1998);
+* :class:`Submovements`: an intended position (the hand's, or where the
+  operator wants the robot) moves in minimum-jerk submovements (Flash &
+  Hogan 1985) whose durations follow Fitts' law and whose endpoints scatter
+  in proportion to their size (Harris & Wolpert 1998);
 * :class:`Hand`: the hand-on-handle impedance (M, B, K) pulling the handle
   toward the intended position against the haptic force, plus a small
   physiological tremor, inside the device's workspace.
@@ -150,7 +151,7 @@ class Eyes:
 
 
 class Submovements:
-    """The intended hand position, (3,) m, moved by minimum-jerk submovements.
+    """An intended position, (3,) m, moved by minimum-jerk submovements.
 
     ``start`` plans one: its duration from Fitts' law, MT = a + b log2(D/W + 1),
     unless given, and its endpoint scattered by signal-dependent noise of std
