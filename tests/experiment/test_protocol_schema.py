@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import tomllib
-import typing
 from pathlib import Path
 from typing import Literal
 
@@ -177,38 +175,8 @@ def test_paper_protocol_spells_out_the_defaults():
     assert dataclasses.replace(paper, description=Protocol().description) == Protocol()
 
 
-def _field_paths(cls: type, prefix: str = "") -> set[str]:
-    paths = set()
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        tp = hints[f.name]
-        if dataclasses.is_dataclass(tp):
-            paths |= _field_paths(tp, f"{prefix}{f.name}.")
-        elif typing.get_origin(tp) is dict:
-            for name in default_conditions():
-                paths |= _field_paths(typing.get_args(tp)[1], f"{prefix}{f.name}.{name}.")
-        else:
-            paths.add(prefix + f.name)
-    return paths
-
-
-def _data_paths(data: dict, prefix: str = "") -> set[str]:
-    paths = set()
-    for key, value in data.items():
-        if isinstance(value, dict):
-            paths |= _data_paths(value, f"{prefix}{key}.")
-        else:
-            paths.add(prefix + key)
-    return paths
-
-
-def test_paper_protocol_writes_every_field_with_a_source_comment():
-    text = (PROTOCOLS / "paper.toml").read_text(encoding="utf-8")
-    assert _data_paths(tomllib.loads(text)) == _field_paths(Protocol)
-    for line in text.splitlines():
-        stripped = line.strip()
-        if stripped and not stripped.startswith(("#", "[", "]")):
-            assert "#" in stripped, f"no source comment: {line!r}"
+def test_paper_protocol_writes_every_field_with_a_source_comment(assert_spelled_out):
+    assert_spelled_out(PROTOCOLS / "paper.toml", Protocol)
 
 
 def test_smoke_protocol_is_the_paper_cut_down():

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import tomllib
-import typing
 from pathlib import Path
 
 import pytest
@@ -21,27 +19,6 @@ from pegexp.tuning.config import (
 
 PROTOCOLS = Path(__file__).resolve().parents[2] / "protocols"
 TUNE = PROTOCOLS / "tune-haptics.toml"
-
-
-def _field_paths(cls: type, prefix: str = "") -> set[str]:
-    paths = set()
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        if dataclasses.is_dataclass(hints[f.name]):
-            paths |= _field_paths(hints[f.name], f"{prefix}{f.name}.")
-        else:
-            paths.add(prefix + f.name)
-    return paths
-
-
-def _data_paths(data: dict, prefix: str = "") -> set[str]:
-    paths = set()
-    for key, value in data.items():
-        if isinstance(value, dict):
-            paths |= _data_paths(value, f"{prefix}{key}.")
-        else:
-            paths.add(prefix + key)
-    return paths
 
 
 def test_shipped_file_spells_out_the_defaults():
@@ -63,13 +40,8 @@ def test_shipped_file_resolves_to_the_shared_conditions_operator():
     assert (default.profile, default.hand) == (from_file.profile, from_file.hand)
 
 
-def test_shipped_file_writes_every_field_with_a_source_comment():
-    text = TUNE.read_text(encoding="utf-8")
-    assert _data_paths(tomllib.loads(text)) == _field_paths(TuneProtocol)
-    for line in text.splitlines():
-        stripped = line.strip()
-        if stripped and not stripped.startswith(("#", "[")):
-            assert "#" in stripped, f"no source comment: {line!r}"
+def test_shipped_file_writes_every_field_with_a_source_comment(assert_spelled_out):
+    assert_spelled_out(TUNE, TuneProtocol)
 
 
 def test_paper_picks_lie_on_the_default_grid():

@@ -1,0 +1,53 @@
+"""Helpers shared by the test folders."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from pathlib import Path
+
+import pytest
+
+
+def _field_paths(cls: type, default, prefix: str = "") -> set[str]:
+    """Dotted paths of every leaf field of config dataclass ``cls``; a dict of sections
+    (the protocol's conditions) contributes the keys of its ``default``."""
+    paths = set()
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        tp, value = hints[f.name], getattr(default, f.name)
+        if dataclasses.is_dataclass(tp):
+            paths |= _field_paths(tp, value, f"{prefix}{f.name}.")
+        elif typing.get_origin(tp) is dict:
+            for key, section in value.items():
+                paths |= _field_paths(type(section), section, f"{prefix}{f.name}.{key}.")
+        else:
+            paths.add(prefix + f.name)
+    return paths
+
+
+def _data_paths(data: dict, prefix: str = "") -> set[str]:
+    paths = set()
+    for key, value in data.items():
+        if isinstance(value, dict):
+            paths |= _data_paths(value, f"{prefix}{key}.")
+        else:
+            paths.add(prefix + key)
+    return paths
+
+
+def _assert_spelled_out(path: Path, cls: type) -> None:
+    text = Path(path).read_text(encoding="utf-8")
+    assert _data_paths(tomllib.loads(text)) == _field_paths(cls, cls())
+    for line in text.splitlines():
+        stripped = line.strip()
+        if stripped and not stripped.startswith(("#", "[", "]")):
+            assert "#" in stripped, f"no source comment: {line!r}"
+
+
+@pytest.fixture
+def assert_spelled_out():
+    """``assert_spelled_out(path, cls)``: the TOML file at ``path`` writes every field of
+    config dataclass ``cls``, each value line with a comment saying where it comes from."""
+    return _assert_spelled_out
