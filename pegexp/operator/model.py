@@ -298,12 +298,10 @@ class SyntheticOperator:
         # the camera shows while the peg is off the plate (the real plate is not the nominal).
         self._plate_z: float | None = None
         self._plate_from_slow = False
-        self._last_frame_s = -math.inf
-        self._last_gap: tuple[float, float] | None = None  # (frame time, seen gap)
+        self._last_gap: tuple[float, float] | None = None  # (frame time, seen gap) last used
         self._felt_n = np.zeros(3)  # the haptic force on the hand, as felt (low-passed)
         self._alpha_now = 1.0  # alpha behind the fixture's stiffness now, and as felt
         self._alpha_felt = 1.0
-        self._hand_stiffness = hand.stiffness_n_per_m
 
     @property
     def submovements(self) -> int:
@@ -328,16 +326,16 @@ class SyntheticOperator:
         """The operator's felt share of authority, 1 - alpha."""
         return 1.0 - self._alpha_felt
 
-    def _hand_target(self, t_s: float) -> np.ndarray:
-        """Where the hand must be for the virtual robot to sit at the intended reference.
+    def _hand_target(self, plan_m: np.ndarray) -> np.ndarray:
+        """Where the hand must be for the virtual robot to sit at the intended reference,
+        with the plan at ``plan_m`` (3,), m.
 
-        Eq. 1 solved for q_h with the alpha the operator sees: q_h = q_m + (q_ref - q_m) /
+        Eq. 1 solved for q_h with the alpha the operator feels: q_h = q_m + (q_ref - q_m) /
         (1 - alpha). The familiar user leads the robot by at most 1 / min_share times the
         displacement it wants; with less authority than that it must press for more.
         """
-        m = self.plan.position(t_s - self.p.plan_lag_s)
         share = max(self._share(), self.p.min_share)
-        return m + (self.moves.intent - m) / share
+        return plan_m + (self.moves.intent - plan_m) / share
 
     def _aim(self, t_s: float, displacement_m: np.ndarray) -> None:
         """A corrective submovement of the reference (Fitts for the hand's own path)."""
@@ -352,10 +350,12 @@ class SyntheticOperator:
         from a frame with the peg off the plate and slow (a moving arm lags its reference;
         a fast frame serves until a slow one comes)."""
         seen = self.eyes.seen
-        if seen is None or seen.t_s == self._last_frame_s or seen.gap_m is None:
+        if seen is None or seen.gap_m is None:
             return
         before = self._last_gap
-        self._last_frame_s, self._last_gap = seen.t_s, (seen.t_s, seen.gap_m)
+        if before is not None and before[0] == seen.t_s:
+            return
+        self._last_gap = (seen.t_s, seen.gap_m)
         view = self.eyes.view_at(seen.t_s)
         if view is None or before is None or seen.gap_m <= STUCK_GAP_MM * MM:
             return
@@ -440,8 +440,9 @@ class SyntheticOperator:
     ) -> tuple[np.ndarray, np.ndarray]:
         """One haptic-rate step: hand-device dynamics under the haptic force. Returns (q_h, q̇_h)."""
         self.eyes.update(t_s)
+        plan_m = self.plan.position(t_s - self.p.plan_lag_s)
         if self.mode == "follow":
-            self.moves.hold(self.plan.position(t_s - self.p.plan_lag_s))
+            self.moves.hold(plan_m)
         self._decide(dt_s, t_s)
         if self.moves.update(t_s):
             # Re-look: judge the result on a frame taken after the movement ended.
@@ -449,9 +450,10 @@ class SyntheticOperator:
         keep = math.exp(-dt_s / REFLEX_TIME_CONSTANT_S)
         self._felt_n = keep * self._felt_n + (1.0 - keep) * f_haptic_n
         self._alpha_felt = keep * self._alpha_felt + (1.0 - keep) * self._alpha_now
-        target = self._hand_target(t_s)
+        target = self._hand_target(plan_m)
         if self.mode != "follow":
             # In charge, the operator pushes against the fixture and field it feels (the
             # paper's operator "corrects ... by overcoming this field"); following, it yields.
-            target = target - self.p.force_compensation * self._felt_n / self._hand_stiffness
+            stiffness = self.hand.cfg.stiffness_n_per_m
+            target = target - self.p.force_compensation * self._felt_n / stiffness
         return self.hand.step(dt_s, target, f_haptic_n)

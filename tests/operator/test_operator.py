@@ -132,7 +132,7 @@ def test_in_charge_the_hand_goes_where_eq_1_puts_the_robot_on_the_intent(protoco
     op.mode = "align"
     intent = plan.goal_m + np.array([0.02, -0.01, 0.015])
     op.moves.hold(intent)
-    hand = op._hand_target(t + 2.0)
+    hand = op._hand_target(plan.goal_m)
     np.testing.assert_allclose(alpha * plan.goal_m + (1 - alpha) * hand, intent, atol=1e-6)
 
 
@@ -147,7 +147,7 @@ def test_with_little_authority_the_hand_leads_at_most_1_over_min_share(protocol)
         op.step(1e-3, t + k * 1e-3, np.zeros(3))
     want = np.array([0.03, 0.0, 0.0])
     op.moves.hold(plan.goal_m + want)
-    lead = op._hand_target(t + 2.0) - plan.goal_m
+    lead = op._hand_target(plan.goal_m) - plan.goal_m
     np.testing.assert_allclose(lead, want / protocol.operator.expert.min_share, rtol=1e-9)
 
 
