@@ -123,14 +123,25 @@ def haptic_force(
     between kv_min and kv_max); damping b is constant (Table II). ``q_h``, ``q_m``:
     (3,) m; ``qdot_h``: (3,) m/s; ``obstacle``: one obstacle, several, or None.
     """
-    a = float(alpha)
+    force = haptic_force_xyz(float(alpha), xyz(q_h), xyz(qdot_h), xyz(q_m), obstacle, cfg)
+    return np.array(force)
+
+
+def haptic_force_xyz(
+    alpha: float,
+    q_h: tuple[float, float, float],
+    qdot_h: tuple[float, float, float],
+    q_m: tuple[float, float, float],
+    obstacle: Obstacle | Sequence[Obstacle] | None,
+    cfg: HapticsConfig,
+) -> tuple[float, float, float]:
+    """:func:`haptic_force` on three floats per vector, the force as three floats (for the
+    haptic-rate loop)."""
+    a = alpha
     k = a * (cfg.k_max_n_per_m - cfg.k_min_n_per_m) + cfg.k_min_n_per_m
     kv = a * (cfg.kv_max_n_per_m - cfg.kv_min_n_per_m) + cfg.kv_min_n_per_m
     b = cfg.damping_n_s_per_m
-    # Three floats each (``tolist`` gives Python floats, cheaper to work on than numpy's).
-    hx, hy, hz = q_h.tolist() if type(q_h) is np.ndarray else q_h
-    mx, my, mz = q_m.tolist() if type(q_m) is np.ndarray else q_m
-    vx, vy, vz = qdot_h.tolist() if type(qdot_h) is np.ndarray else qdot_h
+    (hx, hy, hz), (mx, my, mz), (vx, vy, vz) = q_h, q_m, qdot_h
     fx = -k * (hx - mx) - b * vx
     fy = -k * (hy - my) - b * vy
     fz = -k * (hz - mz) - b * vz
@@ -149,7 +160,7 @@ def haptic_force(
     # here instead of nine on the inputs.
     if not math.isfinite(fx + fy + fz):
         for name, v in (("q_h", q_h), ("qdot_h", qdot_h), ("q_m", q_m)):
-            if not all(math.isfinite(c) for c in xyz(v)):
+            if not all(math.isfinite(c) for c in v):
                 raise ValueError(f"non-finite vector {name} = {v!r}")
         raise ValueError(f"non-finite haptic force for alpha = {alpha!r}, q_h = {q_h!r}")
-    return np.array((fx, fy, fz))
+    return fx, fy, fz

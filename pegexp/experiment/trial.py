@@ -29,7 +29,7 @@ import numpy as np
 
 from pegexp.control.arbitration import blend
 from pegexp.control.estimator import HoleEstimator
-from pegexp.control.haptics import PlateObstacle, haptic_force
+from pegexp.control.haptics import PlateObstacle, haptic_force_xyz
 from pegexp.control.policies import PolicyContext, Situation, make_policy
 from pegexp.control.trajectory import MachineTrajectory, RetargetedPlan
 from pegexp.experiment.measures import MeasureAccumulator, TrialMeasures
@@ -276,6 +276,7 @@ class Trial:
         first_step = self.k * setup.substeps
         # The haptic-rate state as floats (cheaper than 3-vectors at 1 kHz), arrays per tick.
         q_h, q_h_dot = tuple(self.q_h.tolist()), tuple(self.q_h_dot.tolist())
+        f_h = tuple(self.f_h.tolist())
         plan, measures, haptics, step_s = self.plan, self.measures, self.haptics, setup.step_s
         for i, (theta_ref, theta_dot_ref) in enumerate(zip(path, rates_path, strict=True)):
             ts = t + (i + 1) * setup.step_s
@@ -298,14 +299,14 @@ class Trial:
                 )
             if operator is not None:
                 q_m_now = plan.position_xyz(ts)
-                self.f_h = haptic_force(self.alpha, q_h, q_h_dot, q_m_now, self.obstacle, haptics)
-                q_h, q_h_dot = operator.step_xyz(step_s, ts, self.f_h)
+                f_h = haptic_force_xyz(self.alpha, q_h, q_h_dot, q_m_now, self.obstacle, haptics)
+                q_h, q_h_dot = operator.step_xyz(step_s, ts, f_h)
                 if measures is not None:
-                    measures.update(step_s, q_h, self.f_h, q_m_now, self.alpha)
+                    measures.update(step_s, q_h, f_h, q_m_now, self.alpha)
             if outcome is not None:
                 self.done = True
                 break
-        self.q_h, self.q_h_dot = np.array(q_h), np.array(q_h_dot)
+        self.q_h, self.q_h_dot, self.f_h = np.array(q_h), np.array(q_h_dot), np.array(f_h)
         self.k += 1
         if self.done:  # the instant it ended
             q_m = self.plan.position(judge.time_s)

@@ -55,6 +55,9 @@ MM = 1e-3
 STUCK_GAP_MM = 1.0  # seen gap under which the peg is on the plate
 CHAMFER_SEEN_MM = 5.0  # a peg this near the hole and below the plate level is in its mouth
 TREMOR_TIME_CONSTANT_S = 0.02  # physiological tremor is 8-12 Hz band noise
+# Tremor noise is drawn this many steps' worth at a time (one Generator call, not one per
+# step): the stream gives the same numbers in the same order either way.
+TREMOR_BLOCK_STEPS = 1024
 REFLEX_TIME_CONSTANT_S = 0.1  # felt force reaches the push against it: neuromuscular ~0.1 s
 SHORTEST_MOVE_S = 0.05
 SETTLE_SPAN_S = 0.1  # the image is judged still when the peg moved < 1 mm over 0.1 s
@@ -288,6 +291,7 @@ class Hand:
         self._low = tuple((self.centre - self.half_width_m).tolist())
         self._high = tuple((self.centre + self.half_width_m).tolist())
         self._x = self._v = self._tremor = (0.0, 0.0, 0.0)
+        self._noise = iter(())  # the drawn (nx, ny, nz) not used yet
         self._keep_for: tuple[float, float, float] = (math.nan, 0.0, 0.0)  # (dt, keep, kick)
 
     @property
@@ -329,7 +333,11 @@ class Hand:
             keep = math.exp(-dt_s / TREMOR_TIME_CONSTANT_S)
             kick = self.tremor_m * math.sqrt(1 - keep * keep)
             self._keep_for = (dt_s, keep, kick)
-        nx, ny, nz = self.rng.standard_normal(3).tolist()
+        noise = next(self._noise, None)
+        if noise is None:
+            self._noise = iter(self.rng.standard_normal((TREMOR_BLOCK_STEPS, 3)).tolist())
+            noise = next(self._noise)
+        nx, ny, nz = noise
         c = self.cfg
         k, b, m = c.stiffness_n_per_m, c.damping_n_s_per_m, c.mass_kg
         (ix, iy, iz), (fx, fy, fz) = intent_xyz, f_haptic_xyz

@@ -326,13 +326,13 @@ class TipReading:
     """The physical tip at one instant: position (x, y, z), m, velocity, m/s, orientation
     quaternion (x, y, z, w) as PyBullet gives them (:func:`peg_axis` makes the peg axis),
     and what bounds the peg's later motion: how far its lowest point is above the plate's
-    clearance height, m, and the joint states then (PyBullet's tuples)."""
+    clearance height, m, and the joint angles then, rad."""
 
     position_m: tuple
     velocity_m_per_s: tuple
     orientation: tuple
     clearance_margin_m: float
-    joint_states: tuple
+    joint_angles_rad: tuple
 
 
 class PhysicalWorld(Simulator):
@@ -406,10 +406,11 @@ class PhysicalWorld(Simulator):
         """
         cid, arm, joints = self.client_id, self.arm, self.joints
         torques = []
-        for (kp, kd, limit), r, rd, (angle, rate, _, _) in zip(
-            self._gains, theta_ref, theta_dot_ref, self._joint_states, strict=True
+        # (No strict=: six of each by construction, and the check costs a tenth of the loop.)
+        for (kp, kd, limit), r, rd, state in zip(
+            self._gains, theta_ref, theta_dot_ref, self._joint_states, strict=False
         ):
-            torque = kp * (r - angle) + kd * (rd - rate)
+            torque = kp * (r - state[0]) + kd * (rd - state[1])
             # The actuators saturate: this bounds what the arm can press on the plate.
             # (Written out, min(limit, max(-limit, torque)) costs a third of the loop.)
             torques.append(limit if torque >= limit else (torque if torque > -limit else -limit))
@@ -437,9 +438,8 @@ class PhysicalWorld(Simulator):
             - self._peg_radius_m
         )
         # How far that is above the plate's clearance height, and the joints at the time.
-        return TipReading(
-            state[4], state[6], state[5], lowest - self._clearance_z_m, self._joint_states
-        )
+        angles = tuple([s[0] for s in self._joint_states])
+        return TipReading(state[4], state[6], state[5], lowest - self._clearance_z_m, angles)
 
     def peg_clear_of_plate(self, since: TipReading) -> bool:
         """Whether every point of the peg is certainly more than ``PLATE_CLEARANCE_M`` above
@@ -450,8 +450,8 @@ class PhysicalWorld(Simulator):
         if margin <= 0.0:  # near the plate already (inserting, pressing): no need to add up
             return False
         turned = 0.0
-        for now, then in zip(self._joint_states, since.joint_states, strict=True):
-            turned += abs(now[0] - then[0])
+        for now, then in zip(self._joint_states, since.joint_angles_rad, strict=False):
+            turned += abs(now[0] - then)
         return self._reach_m * turned < margin
 
     def joint_angles_rad(self) -> np.ndarray:
