@@ -1,21 +1,26 @@
-"""Trials per second of the protocol runner with 1 and 2 workers, and their ratio.
+"""Trials per second of whole runs: the process pool with 1 and 2 workers, a Dask
+LocalCluster of 2, and their ratios (issue 14's targets: 2 workers >= 1.8x one, Dask >= 0.9x
+the pool; the whole paper protocol <= 12 s on 2 cores).
 
-Not a test. Runs a fixed subset of protocols/paper.toml -- both conditions at
-the offsets 0, 10, 20 and 30 mm, ``--runs`` (default 6) runs each -- through
-``run_protocol`` into a temporary folder (store, traces and all), ``--repeats``
-times per worker count, and prints the medians::
+Not a test. Runs a fixed subset of protocols/paper.toml -- both conditions at the offsets
+0, 10, 20 and 30 mm, ``--runs`` (default 6) runs each -- through ``run_protocol`` into a
+temporary folder (store, traces and all), ``--repeats`` times per engine, and prints the
+medians::
 
-    python benchmarks/protocol_speed.py [--runs 6] [--repeats 3]
+    python benchmarks/protocol_speed.py [--runs 6] [--repeats 3] [--paper]
 
-48 trials by default: with fewer, each worker's one-off start (its PyBullet
-worlds, ~0.2 s) and the last trial's tail weigh more than they do in the
-140-trial protocol (16 trials gave 1.75x where 48 gave 1.87x).
+48 trials by default: with fewer, each worker's one-off start (its PyBullet worlds, ~0.2 s)
+and the last trial's tail weigh more than they do in the 140-trial protocol (16 trials gave
+1.75x where 48 gave 1.87x).
 
-Every sample runs in a fresh Python process, 1 and 2 workers interleaved, as
-``pegexp run`` does: a process keeps its worlds, trajectory and remembered
-virtual steps between trials, so repeats in one process would be flattered by
-what the earlier ones left behind. The time is that of ``run_protocol`` alone
-(not the interpreter's start or imports).
+Every sample runs in a fresh Python process, the engines interleaved, as ``pegexp run``
+does: a process keeps its worlds, trajectory and remembered virtual steps between trials,
+so repeats in one process would be flattered by what the earlier ones left behind. The time
+is that of ``run_protocol`` alone (not the interpreter's start or imports); starting the
+LocalCluster (1-2 s, paid once per study) is printed beside it.
+
+``--paper`` also times the command a user types, ``pegexp run protocols/paper.toml``
+(interpreter, imports, 140 trials, results written), with 2 workers.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from pegexp.experiment.schema import load_protocol
 
 PAPER = Path(__file__).resolve().parents[1] / "protocols" / "paper.toml"
 OFFSETS_MM = (0.0, 10.0, 20.0, 30.0)
+ENGINES = {"pool-1": ("process", 1), "pool-2": ("process", 2), "dask-2": ("dask", 2)}
 
 
 def subset(runs: int):
@@ -42,22 +48,41 @@ def subset(runs: int):
     return dataclasses.replace(paper, name="speed", design=design)
 
 
-def one_sample(runs: int, workers: int) -> None:
-    """In this (fresh) process: run the subset once and print its wall time, s."""
+def one_sample(runs: int, engine: str) -> None:
+    """In this (fresh) process: run the subset once on ``engine``; print its wall time and
+    the executor's start-up time, s."""
+    from pegexp.experiment.executor import make_executor
+
     protocol = subset(runs)
+    name, workers = ENGINES[engine]
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
-        summary = run_protocol(protocol, Path(tmp) / "r", workers=workers)
-        wall = time.perf_counter() - start
+        begin = time.perf_counter()
+        executor = make_executor(name, workers)
+        try:
+            start = time.perf_counter()
+            summary = run_protocol(protocol, Path(tmp) / "r", executor=executor)
+            wall = time.perf_counter() - start
+        finally:
+            executor.close()
     assert summary.complete
-    print(f"wall {wall!r}")
+    print(f"wall {wall!r} startup {start - begin!r}")
+
+
+def paper_wall() -> float:
+    """Wall time of ``pegexp run protocols/paper.toml`` with 2 workers into a new folder, s."""
+    with tempfile.TemporaryDirectory() as tmp:
+        command = ["pegexp", "run", str(PAPER), "--out", f"{tmp}/r", "--workers", "2"]
+        start = time.perf_counter()
+        subprocess.run(command, check=True, capture_output=True)
+        return time.perf_counter() - start
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=6, help="runs per offset and condition")
-    parser.add_argument("--repeats", type=int, default=3, help="repeats per worker count")
-    parser.add_argument("--one", type=int, metavar="WORKERS", help=argparse.SUPPRESS)
+    parser.add_argument("--repeats", type=int, default=3, help="repeats per engine")
+    parser.add_argument("--paper", action="store_true", help="also time the paper protocol")
+    parser.add_argument("--one", choices=tuple(ENGINES), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one is not None:
         one_sample(args.runs, args.one)
@@ -65,23 +90,38 @@ def main() -> None:
     protocol = subset(args.runs)
     n = len(protocol.conditions) * len(OFFSETS_MM) * args.runs
     print(f"{n} trials of {PAPER.name} (offsets {OFFSETS_MM} mm, {args.runs} run(s) each)")
-    samples: dict[int, list[float]] = {1: [], 2: []}
+    rates: dict[str, list[float]] = {engine: [] for engine in ENGINES}
+    startups: list[float] = []
+    papers: list[float] = []
     for _ in range(args.repeats):
-        for workers in (1, 2):
+        for engine in ENGINES:
             out = subprocess.run(
-                [sys.executable, __file__, "--runs", str(args.runs), "--one", str(workers)],
+                [sys.executable, __file__, "--runs", str(args.runs), "--one", engine],
                 check=True,
                 capture_output=True,
                 text=True,
             ).stdout
-            wall = float(out.split("wall ")[-1])
-            samples[workers].append(n / wall)
-    rates = {}
-    for workers, values in samples.items():
-        rates[workers] = statistics.median(values)
+            fields = out.split()
+            rates[engine].append(n / float(fields[fields.index("wall") + 1]))
+            if engine.startswith("dask"):
+                startups.append(float(fields[fields.index("startup") + 1]))
+        if args.paper:
+            papers.append(paper_wall())
+    median = {}
+    for engine, values in rates.items():
+        median[engine] = statistics.median(values)
         spread = ", ".join(f"{v:.2f}" for v in values)
-        print(f"workers={workers}: {rates[workers]:.2f} trials/s (median of {spread})")
-    print(f"ratio 2/1 workers: {rates[2] / rates[1]:.2f}x")
+        print(f"{engine}: {median[engine]:.2f} trials/s (median of {spread})")
+    print(f"LocalCluster start: median {statistics.median(startups):.2f} s (not in the rates)")
+    pool, dask = median["pool-2"] / median["pool-1"], median["dask-2"] / median["pool-2"]
+    print(f"ratio pool 2/1 workers: {pool:.2f}x   (target >= 1.8)")
+    print(f"ratio dask/pool, 2 workers: {dask:.2f}x   (target >= 0.9)")
+    if papers:
+        spread = ", ".join(f"{v:.2f}" for v in papers)
+        print(
+            f"pegexp run {PAPER.name}, 2 workers: median {statistics.median(papers):.2f} s wall "
+            f"(of {spread}; target <= 12)"
+        )
 
 
 if __name__ == "__main__":

@@ -14,6 +14,11 @@ trial's final tip). Only the ``stepSimulation`` calls of the replay are timed; s
 torques is reported beside it. Trial and bare runs alternate, medians of repeats (and the
 minima, less disturbed by other processes on a busy machine).
 
+Each timed trial runs as a new trial of a protocol would: on a bench warmed by trials of
+other seeds, with what the virtual world remembers from them (the steps every trial shares:
+the autonomous sequence, a shared trial's steps while alpha is 1) but nothing of the timed
+trial's own earlier runs, which would spare a repeat its IK.
+
     taskset -c 0 python benchmarks/trial_speed.py            # one core
     python benchmarks/trial_speed.py --clock cpu             # on a busy machine
     python benchmarks/trial_speed.py --profile               # cProfile by tottime
@@ -42,6 +47,7 @@ from pegexp.sim.world import HOME_RAD, JOINTS, PhysicalWorld, VirtualWorld
 MM = 1e-3
 TARGETS = {"autonomous": 2.0, "shared": 2.5}
 SEED = 0
+WARM_UP_SEEDS = (1, 2, 3)  # other trials the bench has run before the timed one
 # One bench for every trial, as a worker keeps one: its worlds are built by the warm-up
 # trial (a world built while recorded_torques patches pybullet would lose its client id,
 # which BulletClient binds only to builtins).
@@ -132,11 +138,16 @@ class Bare:
 
 
 def timed_trial(
-    protocol: Protocol, condition: str, offset_x_m: float, offset_z_m: float, cpu: bool = False
+    protocol: Protocol,
+    condition: str,
+    offset_x_m: float,
+    offset_z_m: float,
+    cpu: bool = False,
+    seed: int = SEED,
 ):
     clock = time.thread_time if cpu else time.perf_counter
     start = clock()
-    result, trace = run_trial(protocol, condition, offset_x_m, offset_z_m, SEED, bench=BENCH)
+    result, trace = run_trial(protocol, condition, offset_x_m, offset_z_m, seed, bench=BENCH)
     return clock() - start, result, trace
 
 
@@ -156,13 +167,19 @@ def bench_condition(
     dx, dz = offset_x_mm * MM, 0.0
     # Warm-up: the first trial of a process also builds what later trials reuse (clients,
     # trajectory, start pose, the virtual world's remembered steps).
-    cold_s, _, _ = timed_trial(protocol, condition, dx, dz, cpu)
+    first, *others = WARM_UP_SEEDS
+    cold_s, _, _ = timed_trial(protocol, condition, dx, dz, cpu, seed=first)
+    for seed in others:
+        run_trial(protocol, condition, dx, dz, seed, bench=BENCH)
+    virtual = BENCH.setup(protocol).virtual
+    warm = virtual.memory()
     with recorded_torques() as torques:
         _, result, trace = timed_trial(protocol, condition, dx, dz)
     bare = Bare(protocol, dx, dz, torques)
     trial_s, step_s, set_s = [], [], []
     try:
         for _ in range(repeats):
+            virtual.restore_memory(warm)  # the trial as new (module docstring)
             wall, _, _ = timed_trial(protocol, condition, dx, dz, cpu)
             trial_s.append(wall)
             stepping, setting, tip = bare.run(cpu)

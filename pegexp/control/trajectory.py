@@ -233,13 +233,15 @@ class MachineTrajectory:
     def position_xyz(self, t_s: float) -> tuple[float, float, float]:
         """q_m(t) for a float ``t_s``, as three floats, m: :meth:`position`'s numbers without
         an array (for the haptic-rate loop)."""
-        t = float(t_s)
+        t = t_s if type(t_s) is float else float(t_s)
         if t <= 0.0:
             return self._start_xyz
         if t >= self.duration_s:
             return self._goal_xyz
         x = t * self._inv_table_step
-        i = min(int(x), self._last - 1)
+        i = int(x)
+        if i >= self._last:  # (min() as a comparison: this runs twice per haptic step)
+            i = self._last - 1
         f = x - i
         (px, py, pz), (qx, qy, qz) = self._pos_rows[i], self._pos_rows[i + 1]
         return (px + f * (qx - px), py + f * (qy - py), pz + f * (qz - pz))

@@ -35,8 +35,6 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pegexp._vectors import xyz
-
 MM = 1e-3
 
 MEASURE_COLUMNS = (
@@ -105,9 +103,9 @@ class MeasureAccumulator:
         velocity is not needed: with the force held over the step, the displacement gives
         the work exactly.
         """
-        hx, hy, hz = xyz(q_h_m)
-        fx, fy, fz = xyz(f_h_n)
-        mx, my, mz = xyz(q_m_m)
+        # Unpacked as they come (three floats from the loop; an array's elements are floats
+        # too, np.float64, with the same arithmetic).
+        (hx, hy, hz), (fx, fy, fz), (mx, my, mz) = q_h_m, f_h_n, q_m_m
         lx, ly, lz = self._last
         dx, dy, dz = hx - lx, hy - ly, hz - lz
         self._path_m += math.sqrt(dx * dx + dy * dy + dz * dz)

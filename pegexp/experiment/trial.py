@@ -243,7 +243,6 @@ class Trial:
         start = setup.trajectory.position(0.0)
         setup.virtual.reset(setup.theta0)
         self.physical = setup.physical_world(self.hole_true_m)
-        self.reading = self.physical.read_tip()
         self.q_h = start.copy() if self.operator is None else self.operator.reset(start)
         # Effort and conflict are measured on a hand that holds the handle.
         self.measures = MeasureAccumulator(self.q_h) if intervenes else None
@@ -271,29 +270,33 @@ class Trial:
         path, rates_path = setup.virtual.step(q_ref)
         self.d_e = setup.virtual.distance_to_nominal(setup.virtual.theta_ik)
         self.tip_ref_m, _ = setup.virtual.tip_pose(setup.virtual.theta_ik)
-        self.reading = physical.read_tip()
-        record = self._record(t, q_m, q_ref, self.reading.position_m)
+        reading = physical.read_tip()
+        record = self._record(t, q_m, q_ref, reading.position_m)
         first_step = self.k * setup.substeps
-        # The haptic-rate state as floats (cheaper than 3-vectors at 1 kHz), arrays per tick.
+        # The haptic-rate state as floats (cheaper than 3-vectors at 1 kHz), arrays per tick;
+        # what the loop looks up every step, as locals.
         q_h, q_h_dot = tuple(self.q_h.tolist()), tuple(self.q_h_dot.tolist())
         f_h = tuple(self.f_h.tolist())
         plan, measures, haptics, step_s = self.plan, self.measures, self.haptics, setup.step_s
+        camera, detector = self.camera, self.detector
+        frame_steps = self.frame_steps
+        vision_steps = self.vision_steps if detector is not None else 0
         for i, (theta_ref, theta_dot_ref) in enumerate(zip(path, rates_path, strict=True)):
-            ts = t + (i + 1) * setup.step_s
+            ts = t + (i + 1) * step_s
             physical.step(theta_ref, theta_dot_ref)
             step = first_step + i + 1
-            frame = self.camera is not None and step % self.frame_steps == 0
-            vision = self.detector is not None and step % self.vision_steps == 0
-            if not (frame or vision) and physical.peg_clear_of_plate(self.reading):
+            frame = camera is not None and step % frame_steps == 0
+            vision = detector is not None and step % vision_steps == 0
+            if not (frame or vision) and physical.peg_clear_of_plate(reading):
                 outcome = judge.update_clear(ts)
             else:
-                self.reading = reading = physical.read_tip()
+                reading = physical.read_tip()
                 if frame or vision:
                     tip, axis = np.array(reading.position_m), peg_axis(reading.orientation)
                     if frame:
-                        operator.perceive(self.camera.observe(ts, tip, axis))
+                        operator.perceive(camera.observe(ts, tip, axis))
                     if vision:
-                        self.detector.observe(ts, tip, axis)
+                        detector.observe(ts, tip, axis)
                 outcome = judge.update(
                     ts, reading.position_m, reading.velocity_m_per_s, physical.contact_points()
                 )

@@ -578,7 +578,7 @@ class SyntheticOperator:
             keep = math.exp(-dt_s / REFLEX_TIME_CONSTANT_S)
             self._reflex_keep = (dt_s, keep)
         gain = 1.0 - keep
-        fx, fy, fz = force = xyz(f_haptic_n)
+        fx, fy, fz = force = f_haptic_n  # three floats (or an array's three)
         ex, ey, ez = self._felt_n
         self._felt_n = (keep * ex + gain * fx, keep * ey + gain * fy, keep * ez + gain * fz)
         self._alpha_felt = keep * self._alpha_felt + gain * self._alpha_now

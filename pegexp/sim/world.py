@@ -32,6 +32,7 @@ PEG_LINK = 6
 TIP_LINK = 7
 DOWN = np.array([0.0, 0.0, -1.0])
 _EYE5 = np.eye(5)
+_EYE6 = np.eye(6)
 # Contact points live within the 2 mm breaking threshold (and the plate's 0.1 mm margin):
 # a peg this far above the plate has none.
 PLATE_CLEARANCE_M = 0.01
@@ -265,6 +266,15 @@ class VirtualWorld(Simulator):
             _remember(self._distances, key, d_e)
         return d_e
 
+    def memory(self) -> tuple[OrderedDict, OrderedDict]:
+        """A copy of what this world remembers (steps, distances), for :meth:`restore_memory`."""
+        return OrderedDict(self._steps), OrderedDict(self._distances)
+
+    def restore_memory(self, memory: tuple[OrderedDict, OrderedDict]) -> None:
+        """Remember again only what :meth:`memory` copied (a benchmark times a trial as new)."""
+        steps, distances = memory
+        self._steps, self._distances = OrderedDict(steps), OrderedDict(distances)
+
     def share_memory_of(self, other: VirtualWorld) -> None:
         """Use the remembered steps and distances of ``other``, a world of the same set-up
         (as in a forked worker, whose inherited world's client is not its own)."""
@@ -307,18 +317,26 @@ class VirtualWorld(Simulator):
         h = self.dt_s / self.substeps
         # Implicit (backward Euler) steps of I(theta) theta'' = K (theta_ik - theta) - B theta',
         # with I held over the period: stable for any gains and the arm's tiny wrist inertia.
+        #   theta_dot' = S (I theta_dot + h K (theta_ik - theta)),  theta' = theta + h theta_dot'
+        # with S = (I + h B + h^2 K)^-1. A step is linear in x = (theta_ik - theta, theta_dot):
+        #   x' = [[1 - h S h K, -h S I], [S h K, S I]] x,
+        # one 12 x 12 product per step (np.dot: matmul's BLAS call, with less overhead).
         step_matrix = np.linalg.inv(inertia + self._h_b + self._h2_k)
-        h_k = self._h_k
-        path = np.empty((self.substeps, JOINTS))
-        rates = np.empty((self.substeps, JOINTS))
-        theta, theta_dot = self.theta, self.theta_dot
+        to_rate = step_matrix @ inertia
+        error_to_rate = step_matrix * self._h_k  # S diag(h K)
+        step = np.empty((2 * JOINTS, 2 * JOINTS))
+        step[:JOINTS, :JOINTS] = _EYE6 - h * error_to_rate
+        step[:JOINTS, JOINTS:] = -h * to_rate
+        step[JOINTS:, :JOINTS] = error_to_rate
+        step[JOINTS:, JOINTS:] = to_rate
+        x = np.empty((self.substeps + 1, 2 * JOINTS))
+        x[0, :JOINTS] = theta_ik - self.theta
+        x[0, JOINTS:] = self.theta_dot
         for i in range(self.substeps):
-            # np.dot is matmul's BLAS call (gemv) for these shapes, with less overhead.
-            theta_dot = np.dot(step_matrix, np.dot(inertia, theta_dot) + h_k * (theta_ik - theta))
-            theta = theta + h * theta_dot
-            path[i] = theta
-            rates[i] = theta_dot
-        return theta_ik, theta, theta_dot, path, rates
+            np.dot(step, x[i], out=x[i + 1])
+        path = theta_ik - x[1:, :JOINTS]
+        rates = x[1:, JOINTS:]
+        return theta_ik, path[-1].copy(), rates[-1].copy(), path, rates
 
 
 @dataclasses.dataclass(frozen=True)
