@@ -53,7 +53,6 @@ from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import ndtr
 
 from pegexp.control.policies import (
     FailureForm,
@@ -219,6 +218,8 @@ def lateral_miss_probability(
     lo, hi = max(-r, m1 - _TAIL_SIGMAS * s1), min(r, m1 + _TAIL_SIGMAS * s1)
     if lo >= hi:
         return 1.0
+    from scipy.special import ndtr  # (scipy.special takes 0.14 s to load: where it is used)
+
     theta_lo, theta_hi = np.arcsin(lo / r), np.arcsin(hi / r)
     half = 0.5 * (theta_hi - theta_lo)
     theta = theta_lo + half * (_GL_NODES + 1.0)

@@ -29,7 +29,6 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import chndtr, erf
 
 from pegexp.control.config import (
     DEFAULT_LINEAR_RANGE_MM,
@@ -68,6 +67,8 @@ def alpha_uncertainty(d_m: ArrayLike, sigma_m: float) -> float | np.ndarray:
     _check_positive("sigma_m", sigma_m)
     if isinstance(d_m, int | float | np.floating | np.integer):
         return 0.5 * (1.0 + math.erf(float(d_m) / (sigma_m * _SQRT2)))
+    from scipy.special import erf  # (scipy.special takes 0.14 s to load: where it is used)
+
     return 0.5 * (1.0 + erf(np.asarray(d_m, dtype=float) / (sigma_m * _SQRT2)))
 
 
@@ -102,6 +103,8 @@ def miss_probability(
     """
     _check_positive("sigma_m", sigma_m)
     _check_positive("capture_radius_m", capture_radius_m)
+    from scipy.special import chndtr  # (loaded where it is used, as erf above)
+
     rho = np.abs(np.asarray(lateral_m, dtype=float)) / sigma_m
     c = capture_radius_m / sigma_m
     p = np.clip(1.0 - chndtr(c * c, 2.0, rho * rho), 0.0, 1.0)
