@@ -248,7 +248,7 @@ class Trial:
         self.measures = MeasureAccumulator(self.q_h) if intervenes else None
         self.q_h_dot = np.zeros(3)
         self.d_e = setup.virtual.distance_to_nominal(setup.theta0)
-        self.tip_ref_m, _ = setup.virtual.tip_pose(setup.theta0)
+        self.tip_ref_m = setup.virtual.tip_ik_m
         self.alpha = self.policy.step(self._situation(0.0))
         self.f_h = np.zeros(3)
         self.k = 0
@@ -269,7 +269,7 @@ class Trial:
             operator.watch(View(t, q_ref, self.alpha))
         path, rates_path = setup.virtual.step(q_ref)
         self.d_e = setup.virtual.distance_to_nominal(setup.virtual.theta_ik)
-        self.tip_ref_m, _ = setup.virtual.tip_pose(setup.virtual.theta_ik)
+        self.tip_ref_m = setup.virtual.tip_ik_m
         reading = physical.read_tip()
         record = self._record(t, q_m, q_ref, reading.position_m)
         first_step = self.k * setup.substeps

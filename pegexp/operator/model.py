@@ -335,7 +335,10 @@ class Hand:
             self._keep_for = (dt_s, keep, kick)
         noise = next(self._noise, None)
         if noise is None:
-            self._noise = iter(self.rng.standard_normal((TREMOR_BLOCK_STEPS, 3)).tolist())
+            # One flat list of floats, taken three at a time (1024 lists of three would be
+            # 1024 objects for the garbage collector to count, and set it off).
+            drawn = iter(self.rng.standard_normal(3 * TREMOR_BLOCK_STEPS).tolist())
+            self._noise = zip(drawn, drawn, drawn, strict=True)
             noise = next(self._noise)
         nx, ny, nz = noise
         c = self.cfg

@@ -185,6 +185,7 @@ class VirtualWorld(Simulator):
         self._pose: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))
         self._steps: OrderedDict[tuple[bytes, ...], tuple] = OrderedDict()
         self._distances: OrderedDict[bytes, float] = OrderedDict()
+        self._tip_ik_m, _ = self.tip_pose(self.theta_ik)
 
     # -- kinematics ---------------------------------------------------------------------
     def _set_joints(self, theta: np.ndarray) -> None:
@@ -286,6 +287,12 @@ class VirtualWorld(Simulator):
         self.theta = np.array(theta, dtype=float)
         self.theta_dot = np.zeros(JOINTS)
         self.theta_ik = self.theta.copy()
+        self._tip_ik_m, _ = self.tip_pose(self.theta_ik)
+
+    @property
+    def tip_ik_m(self) -> np.ndarray:
+        """(3,) the tip, m, at the last IK solution :attr:`theta_ik` (the reference's tip)."""
+        return self._tip_ik_m.copy()
 
     def step(self, q_ref_m: np.ndarray) -> tuple[list[list[float]], list[list[float]]]:
         """IK for ``q_ref_m`` then the dynamics filter over one high-level period.
@@ -296,7 +303,8 @@ class VirtualWorld(Simulator):
 
         The result is a function of ``q_ref_m`` and the filter state alone, and the
         autonomous condition asks for the same sequence in every trial (as does the shared
-        one while alpha is exactly 1), so steps are remembered by their inputs.
+        one while alpha is exactly 1), so steps are remembered by their inputs, with the tip
+        of their IK solution (:attr:`tip_ik_m`).
         """
         key = (q_ref_m.tobytes(), self.theta_ik.tobytes(), self.theta.tobytes())
         key += (self.theta_dot.tobytes(),)
@@ -304,7 +312,7 @@ class VirtualWorld(Simulator):
         if hit is None:
             hit = self._compute_step(q_ref_m)
             _remember(self._steps, key, hit)
-        self.theta_ik, self.theta, self.theta_dot, path, rates = hit
+        self.theta_ik, self.theta, self.theta_dot, path, rates, self._tip_ik_m = hit
         return path.tolist(), rates.tolist()
 
     def _compute_step(self, q_ref_m: np.ndarray):
@@ -336,7 +344,8 @@ class VirtualWorld(Simulator):
             np.dot(step, x[i], out=x[i + 1])
         path = theta_ik - x[1:, :JOINTS]
         rates = x[1:, JOINTS:]
-        return theta_ik, path[-1].copy(), rates[-1].copy(), path, rates
+        tip_ik, _ = self.tip_pose(theta_ik)  # (the pose IK ended on: remembered, not asked)
+        return theta_ik, path[-1].copy(), rates[-1].copy(), path, rates, tip_ik
 
 
 @dataclasses.dataclass(frozen=True)
