@@ -205,3 +205,23 @@ def test_without_the_filter_alpha_chatters(protocol):
         _, trace = run_trial(short, name, 0.0, 0.0, seed=0)
         measure[name] = alpha_total_variation_per_s(trace["alpha"], tick_s)
     assert measure["unfiltered"] > 5 * measure["filtered"]
+
+
+def test_the_tremor_is_the_streams_normals_in_order_across_drawn_blocks():
+    """The hand draws its tremor noise a block of steps at a time; step by step it is the
+    first-order filter of the stream's normals taken three per step, in order, also where
+    one block ends and the next begins."""
+    from pegexp.operator.config import HandConfig
+    from pegexp.operator.model import TREMOR_BLOCK_STEPS, TREMOR_TIME_CONSTANT_S, Hand
+
+    dt, tremor_mm, steps = 1e-3, 0.1, 2 * TREMOR_BLOCK_STEPS + 5
+    hand = Hand(HandConfig(), tremor_mm, np.random.default_rng(11), HOLE_M)
+    hand.reset(HOLE_M)
+    same = np.random.default_rng(11)
+    keep = np.exp(-dt / TREMOR_TIME_CONSTANT_S)
+    kick = tremor_mm * MM * np.sqrt(1 - keep * keep)
+    expected = np.zeros(3)
+    for _ in range(steps):
+        hand.step_xyz(dt, tuple(HOLE_M.tolist()), (0.0, 0.0, 0.0))
+        expected = keep * expected + kick * same.standard_normal(3)
+        assert hand.tremor.tolist() == expected.tolist()

@@ -70,9 +70,29 @@ def test_clear_of_plate_only_far_above_it(new_physical, hole_nominal_m):
 def test_remembered_steps_equal_computed_ones(new_virtual, hole_nominal_m, goal_nominal_m):
     targets = [goal_nominal_m + np.array([0.0, 0.01 * k, 0.05]) for k in range(4)]
     with new_virtual(hole_nominal_m) as virtual, new_virtual(hole_nominal_m) as other:
-        runs = []
+        runs, tips = [], []
         for world in (virtual, virtual, other):  # computed, remembered, computed elsewhere
             world.reset(HOME_RAD)
             runs.append([world.step(q) for q in targets])
+            tips.append(world.tip_ik_m.tolist())
         assert runs[0] == runs[1] == runs[2]
+        assert tips[0] == tips[1] == tips[2]
+        # the remembered tip is the IK solution's, as forward kinematics gives it
+        assert tips[1] == virtual.tip_pose(virtual.theta_ik)[0].tolist()
         assert len(virtual._steps) == len(targets)
+
+
+def test_restored_memory_forgets_later_steps(new_virtual, hole_nominal_m, goal_nominal_m):
+    """What a benchmark uses to time a trial as new: steps remembered after memory() are
+    computed again after restore_memory(), and give the same numbers."""
+    with new_virtual(hole_nominal_m) as virtual:
+        virtual.reset(HOME_RAD)
+        first = virtual.step(goal_nominal_m + np.array([0.0, 0.0, 0.05]))
+        kept = virtual.memory()
+        second = virtual.step(goal_nominal_m + np.array([0.0, 0.01, 0.05]))
+        assert len(virtual._steps) == 2
+        virtual.restore_memory(kept)
+        assert len(virtual._steps) == 1
+        virtual.reset(HOME_RAD)
+        assert virtual.step(goal_nominal_m + np.array([0.0, 0.0, 0.05])) == first
+        assert virtual.step(goal_nominal_m + np.array([0.0, 0.01, 0.05])) == second
