@@ -36,6 +36,7 @@ from pathlib import Path
 
 from pegexp.experiment.runner import run_protocol
 from pegexp.experiment.schema import load_protocol
+from pegexp.threads import one_blas_thread
 
 PAPER = Path(__file__).resolve().parents[1] / "protocols" / "paper.toml"
 OFFSETS_MM = (0.0, 10.0, 20.0, 30.0)
@@ -87,6 +88,7 @@ def main() -> None:
     if args.one is not None:
         one_sample(args.runs, args.one)
         return
+    one_blas_thread()  # the samples' processes, as under pegexp run
     protocol = subset(args.runs)
     n = len(protocol.conditions) * len(OFFSETS_MM) * args.runs
     print(f"{n} trials of {PAPER.name} (offsets {OFFSETS_MM} mm, {args.runs} run(s) each)")

@@ -90,6 +90,9 @@ POSITIVE_INT = _PositiveInt()
 @click.version_option(__version__, prog_name="pegexp")
 def main() -> None:
     """Simulated reproduction of Owan, Garbini & Devasia's uncertainty-based shared control."""
+    from pegexp.threads import one_blas_thread
+
+    one_blas_thread()  # before a command imports numpy (pegexp.threads)
 
 
 def _check_workers(workers: int | None) -> None:

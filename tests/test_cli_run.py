@@ -278,3 +278,17 @@ def test_help_mentions_options():
     for option in ("--out", "--workers", "--fresh"):
         assert option in result.output
     assert "PROTOCOL" in result.output
+
+
+def test_workers_get_one_blas_thread_unless_the_user_chose(monkeypatch: pytest.MonkeyPatch):
+    """The command asks for one BLAS thread per process (workers are the parallelism), and
+    leaves a setting of the user's alone."""
+    from pegexp.threads import BLAS_THREAD_VARIABLES
+
+    for var in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert CliRunner().invoke(main, ["run", "--help"]).exit_code == 0
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    assert os.environ["MKL_NUM_THREADS"] == "1"
+    assert os.environ["OMP_NUM_THREADS"] == "3"
