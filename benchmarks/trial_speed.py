@@ -35,14 +35,18 @@ import statistics
 import time
 from collections.abc import Iterator
 
-import numpy as np
-import pybullet
+from pegexp.threads import one_blas_thread
 
-from pegexp.control.trajectory import MachineTrajectory
-from pegexp.experiment.protocol import Protocol
-from pegexp.experiment.schema import load_protocol
-from pegexp.experiment.trial import Bench, run_trial
-from pegexp.sim.world import HOME_RAD, JOINTS, PhysicalWorld, VirtualWorld
+one_blas_thread()  # as in a worker of pegexp run: before numpy is imported
+
+import numpy as np  # noqa: E402
+import pybullet  # noqa: E402
+
+from pegexp.control.trajectory import MachineTrajectory  # noqa: E402
+from pegexp.experiment.protocol import Protocol  # noqa: E402
+from pegexp.experiment.schema import load_protocol  # noqa: E402
+from pegexp.experiment.trial import Bench, run_trial  # noqa: E402
+from pegexp.sim.world import HOME_RAD, JOINTS, PhysicalWorld, VirtualWorld  # noqa: E402
 
 MM = 1e-3
 TARGETS = {"autonomous": 2.0, "shared": 2.5}
