@@ -37,6 +37,7 @@ from typing import Any, TypeVar
 from pegexp.experiment.executor import JobFailed
 
 try:
+    import dask
     import distributed
     from distributed.comm import get_address_host_port
     from distributed.comm.addressing import normalize_address
@@ -51,6 +52,19 @@ R = TypeVar("R")
 TASK_S = 1.0  # work per task the batches grow toward, s
 CONNECT_TIMEOUT_S = 5.0
 IN_FLIGHT_PER_THREAD = 2
+# The local cluster's workers run CPU-bound tasks on every core, with no dashboard to show
+# what these watch: the task thread's statistical profiler (a sample every 10 ms), the event
+# loop's 20 ms tick, the system and memory monitors. Each wakes a thread that takes the GIL
+# from the task or a process that takes a core; quieted, the workers' trials took 4-5 % less
+# wall time (benchmarks/protocol_speed.py). Workers of a running scheduler keep their own
+# configuration (the README gives the same settings for them).
+LOCAL_WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 class SchedulerUnreachable(ConnectionError):
@@ -141,16 +155,17 @@ class DaskExecutor:
         self.task_s = task_s
         self.cluster: distributed.LocalCluster | None = None
         if scheduler is None:
-            self.cluster = distributed.LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                # No dashboard; the scheduler's small HTTP server (health, metrics) still
-                # runs: on a free port, not on 8787 where another cluster may be.
-                scheduler_kwargs={"dashboard_address": ":0"},
-                silence_logs=logging.ERROR,
-            )
+            with dask.config.set(LOCAL_WORKER_CONFIG):  # the nannies hand it to the workers
+                self.cluster = distributed.LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    # No dashboard; the scheduler's small HTTP server (health, metrics)
+                    # still runs: on a free port, not on 8787 where another cluster may be.
+                    scheduler_kwargs={"dashboard_address": ":0"},
+                    silence_logs=logging.ERROR,
+                )
             try:
                 self.client = distributed.Client(self.cluster)
                 self.client.register_plugin(_IgnoreSigint(), name="pegexp-ignore-sigint")

@@ -67,6 +67,26 @@ def test_the_local_cluster_is_two_single_threaded_worker_processes(executor):
     assert {pid for _, (_, pid), _ in got} == pids  # both worked
 
 
+def worker_config(keys) -> dict:
+    import dask
+
+    return {key: dask.config.get(key) for key in keys}
+
+
+def test_the_local_workers_run_without_the_dashboards_watchers(executor):
+    """The workers got LOCAL_WORKER_CONFIG (no task profiler, slow ticks and monitors), and
+    this process's configuration is as it was."""
+    import dask
+
+    from pegexp.experiment.dask_executor import LOCAL_WORKER_CONFIG
+
+    keys = sorted(LOCAL_WORKER_CONFIG)
+    got = executor.client.run(functools.partial(worker_config, keys))
+    assert len(got) == 2
+    assert all(config == LOCAL_WORKER_CONFIG for config in got.values())
+    assert dask.config.get("distributed.worker.profile.enabled") is True
+
+
 def test_a_failing_job_raises_job_failed_after_keeping_the_others(executor):
     got = []
     with pytest.raises(JobFailed) as info:
