@@ -205,7 +205,9 @@ def bench_condition(
     print(f"  trial {clock}        median {trial_med * 1e3:7.1f} ms of {repeats}")
     print(f"  bare stepSimulation    median {step_med * 1e3:7.1f} ms")
     print(f"  (setting the torques   median {statistics.median(set_s) * 1e3:7.1f} ms)")
-    print(f"  first trial of the process   {cold_s * 1e3:7.1f} ms (not in the medians)")
+    # (The process's very first trial also builds the bench: worlds, trajectory, start pose.)
+    warm_up = f"first warm-up trial (seed {WARM_UP_SEEDS[0]})"
+    print(f"  {warm_up} {cold_s * 1e3:7.1f} ms (not in the medians)")
     print(f"  real-time factor  {sim_s / trial_med:6.1f}")
     print(f"  trial / bare      {ratio:6.2f}   (target <= {TARGETS[condition]:g})")
     # Other processes on the machine inflate the medians, and not evenly: the minima are
