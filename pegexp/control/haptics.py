@@ -137,9 +137,8 @@ def haptic_force_xyz(
 ) -> tuple[float, float, float]:
     """:func:`haptic_force` on three floats per vector, the force as three floats (for the
     haptic-rate loop)."""
-    a = alpha
-    k = a * (cfg.k_max_n_per_m - cfg.k_min_n_per_m) + cfg.k_min_n_per_m
-    kv = a * (cfg.kv_max_n_per_m - cfg.kv_min_n_per_m) + cfg.kv_min_n_per_m
+    k = alpha * (cfg.k_max_n_per_m - cfg.k_min_n_per_m) + cfg.k_min_n_per_m
+    kv = alpha * (cfg.kv_max_n_per_m - cfg.kv_min_n_per_m) + cfg.kv_min_n_per_m
     b = cfg.damping_n_s_per_m
     (hx, hy, hz), (mx, my, mz), (vx, vy, vz) = q_h, q_m, qdot_h
     fx = -k * (hx - mx) - b * vx
