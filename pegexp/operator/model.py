@@ -130,7 +130,7 @@ class Eyes:
         self._views: deque[View] = deque()
         self.recent: deque[Percept] = deque(maxlen=memory)  # arrived percepts, newest last
         self.views: deque[View] = deque(maxlen=memory)  # arrived views, newest last
-        self._due_s = math.inf  # no frame in flight arrives before this (asked at 1 kHz)
+        self.due_s = math.inf  # no frame in flight arrives before this (asked at 1 kHz)
 
     @property
     def seen(self) -> Percept | None:
@@ -148,20 +148,20 @@ class Eyes:
 
     def perceive(self, percept: Percept) -> None:
         self._inbox.append(percept)
-        self._due_s = min(self._due_s, percept.t_s + self.delay_s)
+        self.due_s = min(self.due_s, percept.t_s + self.delay_s)
 
     def watch(self, view: View) -> None:
         self._views.append(view)
-        self._due_s = min(self._due_s, view.t_s + self.delay_s)
+        self.due_s = min(self.due_s, view.t_s + self.delay_s)
 
     def update(self, t_s: float) -> Percept | None:
-        if t_s >= self._due_s:
+        if t_s >= self.due_s:
             while self._inbox and self._inbox[0].t_s + self.delay_s <= t_s:
                 self.recent.append(self._inbox.popleft())
             while self._views and self._views[0].t_s + self.delay_s <= t_s:
                 self.views.append(self._views.popleft())
             heads = [q[0].t_s + self.delay_s for q in (self._inbox, self._views) if q]
-            self._due_s = min(heads, default=math.inf)
+            self.due_s = min(heads, default=math.inf)
         return self.seen
 
     def seen_speed_m_per_s(self, span_s: float, lateral_only: bool = True) -> float | None:
@@ -440,7 +440,9 @@ class SyntheticOperator:
 
     def _hand_target_xyz(self, plan_xyz: tuple[float, float, float]) -> tuple[float, ...]:
         """:meth:`_hand_target` on three floats."""
-        share = max(self._share(), self.p.min_share)
+        share = 1.0 - self._alpha_felt  # _share(), at the haptic rate without the call
+        if share < self.p.min_share:
+            share = self.p.min_share
         (px, py, pz), (ix, iy, iz) = plan_xyz, self.moves.intent_xyz
         return (px + (ix - px) / share, py + (iy - py) / share, pz + (iz - pz) / share)
 
@@ -568,7 +570,8 @@ class SyntheticOperator:
     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """:meth:`step` with (q_h, q̇_h) as three floats each (for a loop on floats);
         ``f_haptic_n`` an array or three floats."""
-        self.eyes.update(t_s)
+        if t_s >= self.eyes.due_s:  # (a frame arrives: asked here, a call saved per step)
+            self.eyes.update(t_s)
         plan_xyz = self.plan.position_xyz(t_s - self.p.plan_lag_s)
         if self.mode == "follow":
             self.moves.hold_xyz(plan_xyz)

@@ -353,7 +353,8 @@ class TipReading:
     """The physical tip at one instant: position (x, y, z), m, velocity, m/s, orientation
     quaternion (x, y, z, w) as PyBullet gives them (:func:`peg_axis` makes the peg axis),
     and what bounds the peg's later motion: how far its lowest point is above the plate's
-    clearance height, m, and the joint angles then, rad."""
+    clearance height, m, and the joint angles then, rad (none with no margin: the bound is
+    not used)."""
 
     position_m: tuple
     velocity_m_per_s: tuple
@@ -465,8 +466,10 @@ class PhysicalWorld(Simulator):
             - self._peg_radius_m
         )
         # How far that is above the plate's clearance height, and the joints at the time.
-        angles = tuple([s[0] for s in self._joint_states])
-        return TipReading(state[4], state[6], state[5], lowest - self._clearance_z_m, angles)
+        margin = lowest - self._clearance_z_m
+        # (Near the plate the bound is not used: no angles to collect.)
+        angles = tuple([s[0] for s in self._joint_states]) if margin > 0.0 else ()
+        return TipReading(state[4], state[6], state[5], margin, angles)
 
     def peg_clear_of_plate(self, since: TipReading) -> bool:
         """Whether every point of the peg is certainly more than ``PLATE_CLEARANCE_M`` above
