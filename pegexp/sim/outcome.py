@@ -133,6 +133,7 @@ class OutcomeJudge:
 
 
 def _speed(velocity) -> float:
-    """np.linalg.norm of a (3,) velocity, as it computes it (sqrt of the dot product)."""
-    v = np.asarray(velocity, dtype=float)
-    return math.sqrt(v.dot(v))
+    """The length of a (3,) velocity (three floats: this runs every step the peg presses on
+    the plate's face)."""
+    vx, vy, vz = velocity
+    return math.sqrt(vx * vx + vy * vy + vz * vz)

@@ -13,12 +13,12 @@ Every call names its client: a :class:`Simulator` owns one ``BulletClient``.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import sys
 from collections import OrderedDict
 from contextlib import contextmanager
+from typing import NamedTuple
 
 import numpy as np
 import pybullet
@@ -348,13 +348,13 @@ class VirtualWorld(Simulator):
         return theta_ik, path[-1].copy(), rates[-1].copy(), path, rates, tip_ik
 
 
-@dataclasses.dataclass(frozen=True)
-class TipReading:
+class TipReading(NamedTuple):
     """The physical tip at one instant: position (x, y, z), m, velocity, m/s, orientation
     quaternion (x, y, z, w) as PyBullet gives them (:func:`peg_axis` makes the peg axis),
     and what bounds the peg's later motion: how far its lowest point is above the plate's
     clearance height, m, and the joint angles then, rad (none with no margin: the bound is
-    not used)."""
+    not used). A named tuple: made up to once a physics step, at half a frozen
+    dataclass's cost."""
 
     position_m: tuple
     velocity_m_per_s: tuple
