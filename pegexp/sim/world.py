@@ -446,7 +446,8 @@ class PhysicalWorld(Simulator):
             arm, joints, pybullet.TORQUE_CONTROL, forces=torques, physicsClientId=cid
         )
         pybullet.stepSimulation(physicsClientId=cid)
-        self._joint_states = pybullet.getJointStates(arm, joints, physicsClientId=cid)
+        # (The client id by position: parsing it as a keyword costs a tenth of the call.)
+        self._joint_states = pybullet.getJointStates(arm, joints, cid)
 
     def read_tip(self) -> TipReading:
         """The tip as PyBullet gives it now, with what :meth:`peg_clear_of_plate` needs."""
