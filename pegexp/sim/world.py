@@ -451,13 +451,8 @@ class PhysicalWorld(Simulator):
 
     def read_tip(self) -> TipReading:
         """The tip as PyBullet gives it now, with what :meth:`peg_clear_of_plate` needs."""
-        state = pybullet.getLinkState(
-            self.arm,
-            TIP_LINK,
-            computeLinkVelocity=1,
-            computeForwardKinematics=1,
-            physicsClientId=self.client_id,
-        )
+        # (computeLinkVelocity, computeForwardKinematics, client id, by position: cheaper.)
+        state = pybullet.getLinkState(self.arm, TIP_LINK, 1, 1, self.client_id)
         x, y, _, _ = state[5]
         axis_z = 1 - 2 * (x * x + y * y)  # as peg_axis
         # The peg runs from the tip back along -axis: its lowest point, radius included.
