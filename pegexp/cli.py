@@ -104,33 +104,6 @@ def _check_workers(workers: int | None) -> None:
         warn(f"--workers {workers} is more than the {cores} usable cores; they will share them")
 
 
-def _import_pybullet_quietly() -> None:
-    """Import PyBullet now, the 'pybullet build time' line it prints sent to /dev/null.
-
-    Its C code writes that line to stderr (fd 2, below Python's sys.stderr) on
-    import. Imported here, before the progress bar starts, forked workers inherit
-    the module and none prints the line into the bar.
-    """
-    try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):  # captured stderr (pytest, CliRunner)
-        fd = None
-    if fd is None or "pybullet" in sys.modules:
-        import pybullet  # noqa: F401
-
-        return
-    sys.stderr.flush()
-    saved = os.dup(fd)
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, fd)
-        os.close(devnull)
-        import pybullet  # noqa: F401
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
-
-
 def _counts_text(progress) -> str:
     return "  ".join(
         f"{c} {done}/{total} ({ok} ok)" for c, (done, ok, total) in progress.by_group.items()
@@ -305,6 +278,7 @@ def run(
     )
     from pegexp.experiment.schema import ProtocolError, load_protocol
     from pegexp.experiment.signals import sigterm_as_interrupt
+    from pegexp.sim import import_pybullet_quietly
 
     # Everything is checked before anything is written.
     try:
@@ -317,7 +291,7 @@ def run(
         fail(str(err))
     _check_workers(workers)
 
-    _import_pybullet_quietly()
+    import_pybullet_quietly()
     executor = _open_executor(executor_name, workers, scheduler)
     console = _console()
     show = _progress(console, "trials", _counts_text, _trial_line)

@@ -253,8 +253,10 @@ def test_dask_executor_gives_the_pools_rows_and_resumes_after_kill_9(
     proc.send_signal(signal.SIGKILL)  # the driver: its LocalCluster's workers die with it
     proc.wait()
     assert rows_in(out) < 4
-    subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
+    done = subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True, text=True)
     assert (out / "trials.csv").read_text() == (smoke_reference / "trials.csv").read_text()
+    # The workers imported PyBullet quietly, as the pool's do: no banner in the output.
+    assert "pybullet build time" not in done.stdout + done.stderr
 
 
 @pytest.mark.parametrize(

@@ -120,6 +120,16 @@ def _run_batch(fn: Callable[[J], R], jobs: Sequence[J]) -> tuple[list[tuple[R, f
     return done, None
 
 
+class _QuietStart(distributed.WorkerPlugin):
+    """A worker starts as the pool's forked ones do: PyBullet imported (its C code's
+    'build time' line silenced), before the first task rather than inside it."""
+
+    def setup(self, worker) -> None:
+        from pegexp.sim import import_pybullet_quietly
+
+        import_pybullet_quietly()
+
+
 class _IgnoreSigint(distributed.WorkerPlugin):
     """Ctrl-C at the terminal reaches the local workers too; only the driver decides."""
 
@@ -169,6 +179,7 @@ class DaskExecutor:
             try:
                 self.client = distributed.Client(self.cluster)
                 self.client.register_plugin(_IgnoreSigint(), name="pegexp-ignore-sigint")
+                self.client.register_plugin(_QuietStart(), name="pegexp-quiet-start")
             except BaseException:
                 self.cluster.close()
                 raise
@@ -181,6 +192,11 @@ class DaskExecutor:
                     f"no Dask scheduler answered at {scheduler!r} within {connect_timeout_s:g} s"
                     f" ({type(err).__name__}: {err})"
                 ) from None
+            try:
+                self.client.register_plugin(_QuietStart(), name="pegexp-quiet-start")
+            except BaseException:
+                self.client.close()
+                raise
 
     # -- lifetime ------------------------------------------------------------------------
     def close(self) -> None:
