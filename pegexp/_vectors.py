@@ -11,9 +11,6 @@ import numpy as np
 
 def xyz(v) -> tuple[float, float, float]:
     """(x, y, z) as Python floats from a (3,) array or any sequence of three numbers
-    (``tolist`` is cheaper than ``float()`` on numpy scalars). A tuple of three floats,
-    the loops' own form, is returned as it is."""
+    (``tolist`` is cheaper than ``float()`` on numpy scalars)."""
     x, y, z = v.tolist() if type(v) is np.ndarray else v
-    if type(v) is tuple and type(x) is float and type(y) is float and type(z) is float:
-        return v
     return float(x), float(y), float(z)
