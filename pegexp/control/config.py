@@ -88,17 +88,22 @@ class FixedPolicyConfig:
         return self.alpha < 1.0
 
 
+# The Eq. 14 filter's two parameters, the same in every policy that filters alpha.
+def _filter_time_constant() -> float:
+    return param(0.08, lo=0.0, doc="Eq. 14 xi; 0 = unfiltered (Sec. III-C)")
+
+
+def _filter_on_at() -> float:
+    return param(0.0, lo=0.0, doc="filter switched on at this time (Fig. 7: 9.3 s)")
+
+
 @dataclasses.dataclass(frozen=True)
 class UncertaintyPolicyConfig:
     """Eq. 13 through the Eq. 14 filter (the paper's policy); sigma_e from [uncertainty]."""
 
     policy: Literal["uncertainty"] = param("uncertainty", doc="Eq. 13-14")
-    filter_time_constant_s: float = param(
-        0.08, lo=0.0, doc="Eq. 14 xi; 0 = unfiltered (Sec. III-C)"
-    )
-    filter_on_at_s: float = param(
-        0.0, lo=0.0, doc="filter switched on at this time (Fig. 7: 9.3 s)"
-    )
+    filter_time_constant_s: float = _filter_time_constant()
+    filter_on_at_s: float = _filter_on_at()
 
     def shares_control(self) -> bool:
         return True
@@ -183,12 +188,8 @@ class TwoModeUncertaintyPolicyConfig:
         "independent",
         doc="Eq. 12: 'independent' alpha = prod(1 - P_i), 'paper' 1 - prod P_i as printed",
     )
-    filter_time_constant_s: float = param(
-        0.08, lo=0.0, doc="Eq. 14 xi; 0 = unfiltered (Sec. III-C)"
-    )
-    filter_on_at_s: float = param(
-        0.0, lo=0.0, doc="filter switched on at this time (Fig. 7: 9.3 s)"
-    )
+    filter_time_constant_s: float = _filter_time_constant()
+    filter_on_at_s: float = _filter_on_at()
 
     def shares_control(self) -> bool:
         return True
@@ -203,10 +204,8 @@ class EstimatedPolicyConfig:
     policy: Literal["estimated"] = param(
         "estimated", doc="Eq. 11-14 from the machine's own posterior (Sec. V's future work)"
     )
-    filter_time_constant_s: float = param(
-        0.08, lo=0.0, doc="Eq. 14 xi, as the paper's policy; 0 = unfiltered"
-    )
-    filter_on_at_s: float = param(0.0, lo=0.0, doc="filter switched on at this time")
+    filter_time_constant_s: float = _filter_time_constant()
+    filter_on_at_s: float = _filter_on_at()
     failure_form: Literal["paper", "independent"] = param(
         "paper",
         doc="Eq. 12: 'paper' 1 - prod P (fail = meet the surface and miss the bore)"

@@ -37,14 +37,6 @@ from numpy.typing import ArrayLike
 
 MM = 1e-3
 
-MEASURE_COLUMNS = (
-    "handle_path_mm",
-    "handle_work_j",
-    "mean_handle_force_n",
-    "disagreement_mean_mm",
-    "disagreement_peak_mm",
-    "time_in_charge_s",
-)
 # below this the operator has most of the authority (Eq. 1)
 IN_CHARGE_BELOW_ALPHA = 0.5
 
@@ -67,6 +59,10 @@ class TrialMeasures:
 
     def as_row(self) -> dict[str, float]:
         return dataclasses.asdict(self)
+
+
+# The result columns the measures add to a trial's row, in order.
+MEASURE_COLUMNS = tuple(f.name for f in dataclasses.fields(TrialMeasures))
 
 
 class MeasureAccumulator:
