@@ -3,11 +3,23 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 import tomllib
 import typing
 from pathlib import Path
 
 import pytest
+
+# tests/experiment/trial_fakes.py, importable from every test folder.
+sys.path.insert(0, str(Path(__file__).resolve().parent / "experiment"))
+
+
+@pytest.fixture
+def fake_trial(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``pegexp run`` in this process runs the fast fake trial (trial_fakes)."""
+    import trial_fakes
+
+    trial_fakes.install(monkeypatch)
 
 
 def _field_paths(cls: type, default, prefix: str = "") -> set[str]:

@@ -7,7 +7,6 @@ run the CLI through a shim that installs the same fake.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import signal
@@ -18,48 +17,47 @@ import sys
 from pathlib import Path
 
 import pytest
+import trial_fakes
 from click.testing import CliRunner
+from trial_fakes import SMALL_PROTOCOL as SMALL
+from trial_fakes import (
+    fake_command,
+    invoke,
+    one_line_error,
+    rows_in,
+    small_protocol,
+    start_and_wait,
+)
 
 from pegexp.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "protocols" / "smoke.toml"
 TUNE = ROOT / "protocols" / "tune-haptics.toml"
-FAKES_DIR = ROOT / "tests" / "experiment"
-sys.path.insert(0, str(FAKES_DIR))
-import trial_fakes  # noqa: E402
-
-HAVE_TRIAL = importlib.util.find_spec("pegexp.experiment.trial") is not None
-needs_trial = pytest.mark.skipif(not HAVE_TRIAL, reason="pegexp.experiment.trial not there yet")
-
-SMALL = """\
-name = "small"
-[design]
-offsets_x_mm = [0.0, 5.0, 20.0]
-runs = 4
-"""
 SLOW = {**os.environ, trial_fakes.SLEEP_ENV: "0.1"}
 
 
-@pytest.fixture
-def fake_trial(monkeypatch: pytest.MonkeyPatch) -> None:
-    trial_fakes.install(monkeypatch)
+def run_into_closed_pipe(command: list[str]) -> subprocess.CompletedProcess:
+    """Run ``command`` with its stdout a pipe whose reader is gone, as ``| head -1`` leaves
+    it once it has its line; stderr captured."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        return subprocess.run(command, stdout=write, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write)
 
 
-def invoke(*args: str):
-    return CliRunner().invoke(main, ["run", *args])
-
-
-one_line_error = trial_fakes.one_line_error
-fake_command = trial_fakes.fake_command
-rows_in = trial_fakes.rows_in
-start_and_wait = trial_fakes.start_and_wait
-
-
-def small_protocol(tmp_path: Path, text: str = SMALL, name: str = "small.toml") -> Path:
-    path = tmp_path / name
-    path.write_text(text, encoding="utf-8")
-    return path
+def partly_done(tmp_path: Path) -> tuple[Path, Path]:
+    """The small protocol run to its end, then its last 4 trials forgotten: a folder that
+    a resume would write into. (protocol file, results folder)."""
+    protocol = small_protocol(tmp_path)
+    out = tmp_path / "out"
+    assert invoke(str(protocol), "--out", str(out)).exit_code == 0
+    with sqlite3.connect(out / "results.sqlite") as con:
+        con.execute("DELETE FROM rows WHERE trial >= 20")
+    con.close()
+    return protocol, out
 
 
 def run_json(out: Path) -> dict:
@@ -177,12 +175,7 @@ def test_a_read_only_place_is_one_line(tmp_path: Path, where: str, monkeypatch):
 
 
 def test_resume_in_a_read_only_folder_is_one_line(tmp_path: Path, fake_trial: None, monkeypatch):
-    protocol = small_protocol(tmp_path)
-    out = tmp_path / "out"
-    assert invoke(str(protocol), "--out", str(out)).exit_code == 0
-    with sqlite3.connect(out / "results.sqlite") as con:
-        con.execute("DELETE FROM rows WHERE trial >= 20")
-    con.close()
+    protocol, out = partly_done(tmp_path)
     real_access = os.access
     monkeypatch.setattr(
         os, "access", lambda p, mode: False if Path(p) == out else real_access(p, mode)
@@ -192,12 +185,7 @@ def test_resume_in_a_read_only_folder_is_one_line(tmp_path: Path, fake_trial: No
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
 def test_a_really_read_only_results_folder_is_one_line(tmp_path: Path, fake_trial: None):
-    protocol = small_protocol(tmp_path)
-    out = tmp_path / "out"
-    assert invoke(str(protocol), "--out", str(out)).exit_code == 0
-    with sqlite3.connect(out / "results.sqlite") as con:
-        con.execute("DELETE FROM rows WHERE trial >= 20")
-    con.close()
+    protocol, out = partly_done(tmp_path)
     out.chmod(0o555)
     try:
         one_line_error(invoke(str(protocol), "--out", str(out)), "cannot write here")
@@ -365,18 +353,7 @@ def test_a_closed_pipe_ends_quietly(tmp_path: Path):
         traces=False,
     )
     code = "from pegexp.cli import main; main()"
-    read, write = os.pipe()
-    os.close(read)  # as `| head -1` does once it has its line
-    try:
-        done = subprocess.run(
-            [sys.executable, "-c", code, "report", str(folder)],
-            stdout=write,
-            stderr=subprocess.PIPE,
-            text=True,
-            timeout=120,
-        )
-    finally:
-        os.close(write)
+    done = run_into_closed_pipe([sys.executable, "-c", code, "report", str(folder)])
     assert done.stderr == ""
     assert done.returncode == 0  # the report's files are written before it prints
     assert (folder / "table3.md").is_file()
@@ -384,18 +361,9 @@ def test_a_closed_pipe_ends_quietly(tmp_path: Path):
 
 def test_a_run_whose_reader_goes_away_stops_quietly_and_keeps_its_trials(tmp_path: Path):
     out = tmp_path / "out"
-    read, write = os.pipe()
-    os.close(read)
-    try:
-        done = subprocess.run(
-            fake_command(tmp_path, str(small_protocol(tmp_path)), "--out", str(out)),
-            stdout=write,
-            stderr=subprocess.PIPE,
-            text=True,
-            timeout=120,
-        )
-    finally:
-        os.close(write)
+    done = run_into_closed_pipe(
+        fake_command(tmp_path, str(small_protocol(tmp_path)), "--out", str(out))
+    )
     assert done.stderr == ""
     assert done.returncode == 128 + signal.SIGPIPE  # the run did not finish
     kept = rows_in(out)
@@ -423,7 +391,6 @@ def test_integer_options_show_as_integers(command: list[str], options: list[str]
         assert line.split()[1] == "INTEGER", line
 
 
-@needs_trial
 def test_no_pybullet_build_time_line_among_the_progress(tmp_path: Path):
     done = subprocess.run(
         [sys.executable, "-c", "from pegexp.cli import main; main()", "run", str(SMOKE)]

@@ -7,7 +7,6 @@ trial_fakes.py``; the end-to-end ones run the real smoke protocol.
 from __future__ import annotations
 
 import csv
-import importlib.util
 import os
 import signal
 import subprocess
@@ -15,40 +14,22 @@ import sys
 from pathlib import Path
 
 import pytest
+import trial_fakes
 from click.testing import CliRunner
+from trial_fakes import SMALL_PROTOCOL as SMALL
+from trial_fakes import (
+    fake_command,
+    invoke,
+    one_line_error,
+    rows_in,
+    small_protocol,
+    start_and_wait,
+)
 
 from pegexp.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "protocols" / "smoke.toml"
-FAKES_DIR = ROOT / "tests" / "experiment"
-sys.path.insert(0, str(FAKES_DIR))
-import trial_fakes  # noqa: E402
-
-HAVE_TRIAL = importlib.util.find_spec("pegexp.experiment.trial") is not None
-needs_trial = pytest.mark.skipif(not HAVE_TRIAL, reason="pegexp.experiment.trial not there yet")
-
-SMALL = """\
-name = "small"
-[design]
-offsets_x_mm = [0.0, 5.0, 20.0]
-runs = 4
-"""
-
-
-@pytest.fixture
-def fake_trial(monkeypatch: pytest.MonkeyPatch) -> None:
-    trial_fakes.install(monkeypatch)
-
-
-def invoke(*args: str):
-    return CliRunner().invoke(main, ["run", *args])
-
-
-one_line_error = trial_fakes.one_line_error
-fake_command = trial_fakes.fake_command
-rows_in = trial_fakes.rows_in
-start_and_wait = trial_fakes.start_and_wait
 
 
 BAD_FILES = [
@@ -89,12 +70,6 @@ def test_bad_workers(tmp_path: Path, workers: str):
 def test_out_is_a_file(tmp_path: Path):
     (tmp_path / "f").write_text("")
     one_line_error(invoke(str(SMOKE), "--out", str(tmp_path / "f")), "is not a folder")
-
-
-def small_protocol(tmp_path: Path, text: str = SMALL) -> Path:
-    path = tmp_path / "small.toml"
-    path.write_text(text)
-    return path
 
 
 def test_run_prints_summary_and_report_hint(tmp_path: Path, fake_trial: None):
@@ -204,7 +179,6 @@ def smoke_reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-@needs_trial
 def test_smoke_end_to_end(smoke_reference: Path):
     rows = (smoke_reference / "trials.csv").read_text().splitlines()
     assert len(rows) == 5
@@ -222,7 +196,6 @@ def test_smoke_end_to_end(smoke_reference: Path):
                 assert float(row["handle_path_mm"]) > 0 and float(row["time_in_charge_s"]) >= 0
 
 
-@needs_trial
 def test_smoke_identical_with_two_workers(smoke_reference: Path, tmp_path: Path):
     out = tmp_path / "w2"
     subprocess.run(
@@ -231,7 +204,6 @@ def test_smoke_identical_with_two_workers(smoke_reference: Path, tmp_path: Path)
     assert (out / "trials.csv").read_text() == (smoke_reference / "trials.csv").read_text()
 
 
-@needs_trial
 def test_smoke_kill_9_then_resume(smoke_reference: Path, tmp_path: Path):
     out = tmp_path / "killed"
     cmd = command(REAL, str(SMOKE), "--out", str(out), "--workers", "1")
@@ -243,7 +215,6 @@ def test_smoke_kill_9_then_resume(smoke_reference: Path, tmp_path: Path):
     assert (out / "trials.csv").read_text() == (smoke_reference / "trials.csv").read_text()
 
 
-@needs_trial
 def test_dask_executor_gives_the_pools_rows_and_resumes_after_kill_9(
     smoke_reference: Path, tmp_path: Path
 ):

@@ -17,6 +17,7 @@ import trial_fakes
 
 from pegexp.experiment.executor import JobFailed
 from pegexp.experiment.protocol import DesignConfig, Protocol, make_condition
+from pegexp.experiment.provenance import versions
 from pegexp.experiment.runner import (
     ResultsDirError,
     execution_order,
@@ -187,15 +188,7 @@ def test_results_folder_layout_and_columns(tmp_path: Path):
         "sessions",
     ):
         assert key in info
-    assert set(info["versions"]) == {
-        "pegexp",
-        "numpy",
-        "scipy",
-        "pandas",
-        "matplotlib",
-        "pybullet",
-        "python",
-    }
+    assert set(info["versions"]) == set(versions())  # (their list: test_provenance.py)
     assert "git" in info
     assert info["protocol_sha256"] == protocol_sha256(p)
     assert info["complete"] and info["trials_done"] == 24 and info["seed"] == p.seed

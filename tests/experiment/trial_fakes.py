@@ -21,6 +21,31 @@ from pegexp.experiment.records import TRACE_FIELDS, Trace, TrialResult
 SLEEP_ENV = "PEGEXP_FAKE_TRIAL_SLEEP_S"
 
 
+# A protocol of 24 fake-fast trials (both conditions, three offsets, four runs).
+SMALL_PROTOCOL = """\
+name = "small"
+[design]
+offsets_x_mm = [0.0, 5.0, 20.0]
+runs = 4
+"""
+
+
+def small_protocol(tmp_path: Path, text: str = SMALL_PROTOCOL, name: str = "small.toml") -> Path:
+    """``text`` written to ``tmp_path / name``; its path."""
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def invoke(*args: str):
+    """``pegexp run ARGS`` in this process (click's runner): its result."""
+    from click.testing import CliRunner
+
+    from pegexp.cli import main
+
+    return CliRunner().invoke(main, ["run", *args])
+
+
 class FakeBench:
     """Stands in for ``pegexp.experiment.trial.Bench``: nothing to build or close."""
 
