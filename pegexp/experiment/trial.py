@@ -449,19 +449,24 @@ def run_trial(
     seed: int,
     *,
     bench: Bench | None = None,
+    operator: Operator | None = None,
 ) -> tuple[TrialResult, Trace]:
     """Run one trial to its end; a pure function of its arguments.
 
     ``offset_x_m``, ``offset_z_m``: the goal error Delta_e (x, 0, z), m. ``seed``: the
     trial's seed (:mod:`pegexp.experiment.streams`). ``bench``: the caller's, kept open for
     its next trial; without one, a bench is built for this trial and closed after it.
+    ``operator``: one to hold the handle instead of the condition's (:class:`Trial`).
     """
     if bench is None:
         with Bench() as own:
-            return run_trial(protocol, condition, offset_x_m, offset_z_m, seed, bench=own)
+            return run_trial(
+                protocol, condition, offset_x_m, offset_z_m, seed, bench=own, operator=operator
+            )
     tick_s = 1.0 / protocol.rates.high_level_hz
     recorder = TraceRecorder(math.ceil(protocol.outcome.time_limit_s / tick_s) + 1)
-    trial = Trial(bench, protocol, condition, np.array([offset_x_m, 0.0, offset_z_m]), seed)
+    offset = np.array([offset_x_m, 0.0, offset_z_m])
+    trial = Trial(bench, protocol, condition, offset, seed, operator=operator)
     trial.observers.append(recorder)
     trial.reset()
     while not trial.done:
