@@ -1,5 +1,5 @@
 """The command line: ``pegexp run``, ``report``, ``show``, ``tune-haptics sweep``,
-``validate-operator``, ``station``.
+``validate-operator``, ``station``, ``fit-operator``.
 
 A thin layer: read and validate input, call the library, render with rich.
 Bad input ends with one plain line on stderr and exit code 2: every such error
@@ -990,3 +990,123 @@ def _int_option(option: str, text: str, lo: int, hi: int) -> int:
     if not lo <= value <= hi:
         fail(f"{option}: expected an integer from {lo} to {hi}, got {text!r}")
     return value
+
+
+class _Stages:
+    """One progress display per run of simulations of a fit (each its own total)."""
+
+    def __init__(self, console) -> None:
+        self._console = console
+        self._now = None
+
+    def __call__(self, name: str):
+        self.close()
+        click.echo(name)
+        self._now = _progress(self._console, "simulations", _counts_text, _simulation_line, 10)
+        return self._now
+
+    def close(self) -> None:
+        if self._now is not None:
+            self._now.close()
+            self._now = None
+
+
+def _simulation_line(p) -> str:
+    r = p.last
+    return f"[{p.done}/{p.total}] candidate {r['candidate']} trial {r['trial']}: {r['outcome']}"
+
+
+@main.command("fit-operator")
+@click.argument("results_dir", type=click.Path(file_okay=False))
+@click.option(
+    "--profile", default="expert", show_default=True, help="base profile of the unfitted values"
+)
+@click.option("--fields", default=None, help="profile fields to fit, comma-separated")
+@click.option(
+    "--out",
+    "out_file",
+    default=None,
+    help="the twin's table (default: DIR/fit/twin-LABEL.toml; population.toml with --population)",
+)
+@click.option(
+    "--condition", default=None, help="the condition to fit (default: the one with an operator)"
+)
+@click.option("--subject", default=None, help="the person to fit, when the folder holds several")
+@click.option("--population", is_flag=True, help="fit every person; write a population table")
+@click.option(
+    "--design", "design_size", type=POSITIVE_INT, default=None, help="candidate profiles simulated"
+)
+@click.option("--workers", type=POSITIVE_INT, default=None, help=WORKERS_HELP)
+@_executor_options
+def fit_operator(
+    results_dir: str,
+    profile: str,
+    fields: str | None,
+    out_file: str | None,
+    condition: str | None,
+    subject: str | None,
+    population: bool,
+    design_size: int | None,
+    workers: int | None,
+    executor_name: str,
+    scheduler: str | None,
+) -> None:
+    """Fit a synthetic twin's profile to the person's trials in RESULTS_DIR.
+
+    The twin is simulated on the person's own trials (offsets, goal errors, seeds) at
+    candidate profiles; the estimate matches their moments (completion time per offset,
+    success, reaction, handle path, work, force, disagreement), with bootstrap intervals.
+    Writes the twin's [operator.twin-LABEL] table, fit.md, fit.csv and a figure. The
+    simulations are kept: run it again to continue an interrupted fit.
+    """
+    import shlex
+    from pathlib import Path
+
+    from pegexp.sim import import_pybullet_quietly
+    from pegexp.twin.fields import DEFAULT_FIELDS
+    from pegexp.twin.fit import FitInterrupted, prepare, run_fit
+
+    chosen = DEFAULT_FIELDS if fields is None else tuple(f.strip() for f in fields.split(","))
+    prepared = prepare(
+        Path(results_dir),
+        profile=profile,
+        fields=chosen,
+        out=None if out_file is None else Path(out_file),
+        condition=condition,
+        subject=subject,
+        population=population,
+        design_size=design_size,
+    )
+    _check_workers(workers)
+    import_pybullet_quietly()
+    executor = _open_executor(executor_name, workers, scheduler)
+    who = ", ".join(r.label for r in prepared.recordings)
+    click.echo(
+        f"fitting {', '.join(prepared.fields)} of the {profile} profile to {who} "
+        f"({sum(r.n for r in prepared.recordings)} trials of {prepared.recordings[0].condition!r})"
+    )
+    stages = _Stages(_console())
+    again = ["pegexp", *sys.argv[1:]]  # the same command continues: the fit resumes
+    try:
+        (fits, paths), caught = _run_jobs(
+            lambda: run_fit(prepared, executor, stage=stages),
+            noun="simulation",
+            path=prepared.out_toml.parent,
+            again=again,
+            executor=executor,
+            show=stages,
+        )
+    except FitInterrupted as err:
+        click.echo(str(err))
+        sys.exit(130)
+    for fit in fits:
+        e = fit.estimate
+        click.echo(f"{fit.recording.label}: twin-{fit.label} ({fit.wall_time_s:.0f} s)")
+        for i, name in enumerate(e.fields):
+            lo, hi = e.interval[i]
+            state = "" if e.identified[i] else "  not identified by these trials"
+            click.echo(f"  {name:22s} {e.value[i]:8.4g}  [{lo:.4g}, {hi:.4g}]{state}")
+        click.echo(
+            f"  Q = {fit.q_simulated:.2f} simulated at the estimate ({e.degrees_of_freedom} dof)"
+        )
+    click.echo("wrote " + ", ".join(shlex.quote(str(p)) for p in paths))

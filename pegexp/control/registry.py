@@ -58,6 +58,8 @@ from pegexp.control.policies import (
     UncertaintyPolicy,
 )
 from pegexp.operator import OPERATORS as BUILTIN_OPERATORS
+from pegexp.operator import synthetic_operator
+from pegexp.operator.config import TWIN_PREFIX
 
 POLICY_GROUP = "pegexp.policies"
 OPERATOR_GROUP = "pegexp.operators"
@@ -303,7 +305,10 @@ def operator_names() -> tuple[str, ...]:
 
 
 def operator_factory(name: str) -> Callable[..., Any] | None:
-    """The factory of operator ``name`` (None: nobody holds the handle)."""
+    """The factory of operator ``name`` (None: nobody holds the handle); a ``twin-LABEL``
+    is the synthetic operator with the protocol's ``[operator.twin-LABEL]`` profile."""
+    if name.startswith(TWIN_PREFIX):
+        return synthetic_operator(name)
     return _OPERATORS.get(name)
 
 

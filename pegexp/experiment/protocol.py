@@ -18,7 +18,7 @@ from pegexp.control import registry
 from pegexp.control.config import HapticsConfig, TrajectoryConfig
 from pegexp.experiment.ranges import check_ranges
 from pegexp.operator import PERSON
-from pegexp.operator.config import OperatorConfig
+from pegexp.operator.config import TWIN_PREFIX, OperatorConfig
 from pegexp.sim.config import GeometryConfig, OutcomeConfig, RatesConfig, RobotConfig, SceneConfig
 from pegexp.sim.detector import MachineVisionConfig
 from pegexp.station.config import StationConfig
@@ -113,7 +113,8 @@ def _condition_check(entry: registry.PolicyEntry):
         if own is not None:
             own(self)
         operators = registry.operator_names()
-        if self.operator not in operators:
+        # a twin is the protocol's own profile: Protocol.check finds its table
+        if self.operator not in operators and not self.operator.startswith(TWIN_PREFIX):
             raise ConfigError(
                 "operator",
                 f"unknown operator {self.operator!r} (registered: {', '.join(operators)});"
@@ -155,7 +156,7 @@ def _condition_type(entry: registry.PolicyEntry) -> type:
                 param(
                     "none",
                     doc="who holds the handle: none, parked, a profile of [operator]"
-                    " (expert, novice) or a registered plug-in operator",
+                    " (expert, novice, or a fitted twin-LABEL) or a registered plug-in operator",
                 ),
             ),
             (
@@ -261,6 +262,14 @@ class Protocol:
                 "design.subjects", "subjects are drawn from [operator.population.<profile>]"
             )
         used = sorted({c.operator for c in self.conditions.values()})
+        for name, condition in self.conditions.items():
+            twin = condition.operator
+            if twin.startswith(TWIN_PREFIX) and twin not in self.operator.twins:
+                have = ", ".join(self.operator.twins) or "none"
+                raise ConfigError(
+                    f"conditions.{name}.operator",
+                    f"no [operator.{twin}] table in this protocol (its twins: {have})",
+                )
         for profile in self.operator.population:
             if profile not in used:  # its draws would be listed as subjects' values no trial used
                 raise ConfigError(

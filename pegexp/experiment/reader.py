@@ -8,7 +8,9 @@ TOML arrays, nested as deep as the annotation says), a nested config dataclass
 (a TOML table), a tagged union of them (:func:`variant_tag`) and ``dict[str,
 Dataclass]`` (a table of tables, e.g. ``[conditions.NAME]``: when the data has
 the table, exactly the entries it lists; otherwise the field's default factory
-applies).
+applies). A ``dict`` field whose metadata says ``gathers = PREFIX`` takes the
+tables of its section whose names begin with PREFIX (``[operator.twin-P01]``),
+and :func:`to_dict` writes them back there.
 
 Two passes, so that a value is known to be well-formed before any rule about
 its meaning looks at it. Structure: unknown keys, wrong types, array lengths,
@@ -67,6 +69,7 @@ def _build(cls: type, data: Any, path: str) -> Any:
         raise ConfigError(path, f"expected a table, got {_describe(data)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    data = _gathered(fields, data, path)
     unknown = [k for k in data if k not in fields]
     if unknown:
         known = ", ".join(fields)
@@ -82,6 +85,23 @@ def _build(cls: type, data: Any, path: str) -> Any:
         if given:  # the one given replaces the others' defaults
             kwargs.update({k: () for k in group if k not in given})
     return cls(**kwargs)
+
+
+def _gathered(fields: Mapping[str, dataclasses.Field], data: Mapping[str, Any], path: str):
+    """``data`` with the keys that begin with a gathering field's prefix (its ``gathers``
+    metadata, e.g. ``[operator.twin-P01]``) moved into that field's table."""
+    for name, field in fields.items():
+        prefix = field.metadata.get("gathers")
+        if prefix is None:
+            continue
+        own = {k: v for k, v in data.items() if k.startswith(prefix)}
+        if not own:
+            continue
+        if name in data:
+            raise ConfigError(join_key(path, name), f"give the {prefix}* tables, not {name}")
+        data = {k: v for k, v in data.items() if k not in own}
+        data[name] = own
+    return data
 
 
 def variant_tag(members: tuple[type, ...]) -> tuple[str, dict[Any, type]]:
@@ -257,7 +277,14 @@ def check_tree(obj: Any, path: str = "") -> None:
 def to_dict(obj: Any) -> Any:
     """Plain data (dicts, lists, scalars) in dataclass field order; tuples become lists."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        out = {}
+        for f in dataclasses.fields(obj):
+            value = to_dict(getattr(obj, f.name))
+            if "gathers" in f.metadata:
+                out.update(value)  # written back where the file has them (none: nothing)
+            else:
+                out[f.name] = value
+        return out
     if isinstance(obj, Mapping):
         return {k: to_dict(v) for k, v in obj.items()}
     if isinstance(obj, tuple | list):

@@ -9,7 +9,8 @@ registered once in :data:`OPERATORS`:
 - ``none``: nobody holds the handle (the autonomous condition); no operator object;
 - ``parked``: a handle left at the start (the paper's Fig. 7 condition i);
 - each profile of :class:`OperatorConfig` (``expert``, ``novice``): the synthetic
-  operator of :mod:`pegexp.operator.model` with that profile;
+  operator of :mod:`pegexp.operator.model` with that profile; a protocol's own
+  ``[operator.twin-LABEL]`` profile (``pegexp fit-operator``) by its name;
 - ``person``: a real person at the operator station (``pegexp station``), who is
   handed to the trial by the station; batch runs leave these conditions to it.
 
@@ -43,6 +44,7 @@ __all__ = [
     "ProfileConfig",
     "SyntheticOperator",
     "make_operator",
+    "synthetic_operator",
 ]
 
 
@@ -98,7 +100,10 @@ class ParkedOperator:
 OperatorFactory = Callable[[OperatorConfig, MachineTrajectory, OperatorStreams], Operator]
 
 
-def _synthetic(profile: str) -> OperatorFactory:
+def synthetic_operator(profile: str) -> OperatorFactory:
+    """The factory of the synthetic operator with profile ``profile`` of the protocol's
+    ``[operator]`` (a built-in profile or a ``twin-LABEL``)."""
+
     def build(cfg: OperatorConfig, plan: MachineTrajectory, streams: OperatorStreams):
         return SyntheticOperator(cfg.profile_named(profile), cfg.hand, plan, streams, cfg.camera)
 
@@ -119,7 +124,7 @@ def _person(cfg: OperatorConfig, plan: MachineTrajectory, streams: OperatorStrea
 OPERATORS: dict[str, OperatorFactory | None] = {
     "none": None,
     "parked": lambda cfg, plan, streams: ParkedOperator(),
-    **{name: _synthetic(name) for name in PROFILE_NAMES},
+    **{name: synthetic_operator(name) for name in PROFILE_NAMES},
     PERSON: _person,
 }
 OPERATOR_NAMES: tuple[str, ...] = tuple(OPERATORS)

@@ -89,6 +89,9 @@ NOVICE = ProfileConfig(
 
 ProfileName = Literal["expert", "novice"]
 PROFILE_NAMES: tuple[str, ...] = get_args(ProfileName)
+# A protocol's own profiles: ``[operator.twin-LABEL]`` tables (pegexp fit-operator writes
+# them), each a condition's operator by its name.
+TWIN_PREFIX = "twin-"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +105,12 @@ class OperatorConfig:
         default_factory=dict,
         metadata={"doc": "profile -> field -> its spread across subjects ([design] subjects)"},
     )
+    # Written [operator.twin-LABEL], beside the other sections (the reader gathers the
+    # tables whose names begin with the prefix, and writes them back in place).
+    twins: dict[str, ProfileConfig] = dataclasses.field(
+        default_factory=dict,
+        metadata={"doc": "fitted profiles, [operator.twin-LABEL]", "gathers": TWIN_PREFIX},
+    )
 
     def check(self) -> None:
         for profile, spreads in self.population.items():
@@ -114,8 +123,10 @@ class OperatorConfig:
                 raise ConfigError(f"population.{profile}.{err.key}", err.message) from None
 
     def profile_named(self, name: str) -> ProfileConfig:
+        """A built-in profile (of this protocol's values) or one of its twins."""
+        if name in self.twins:
+            return self.twins[name]
         if name not in PROFILE_NAMES:
-            raise ConfigError(
-                "profile", f"expected one of {', '.join(PROFILE_NAMES)}, got {name!r}"
-            )
+            choices = ", ".join((*PROFILE_NAMES, *self.twins))
+            raise ConfigError("profile", f"expected one of {choices}, got {name!r}")
         return getattr(self, name)

@@ -43,7 +43,10 @@ BOOTSTRAP_SEED = 24
 DESIGN_SEED = 20170529
 IDENTIFIED_DELTA_Q = stats.chi2.ppf(0.95, 1)  # 3.84: a 95 % profile interval's height
 PROFILE_POINTS = 11
-EDGE_SHARE = 0.02  # an estimate this close to a range's end (share of the range) is at its edge
+EDGE_SHARE = 0.02
+# Candidates beyond a quadratic surface's terms: the 70-trial fit of four fields then runs
+# 19 x 70 trials, within ten minutes on two cores.
+SPARE_CANDIDATES = 3  # an estimate this close to a range's end (share of the range) is at its edge
 
 
 def design_points(fields: Sequence[str], n: int, seed: int = DESIGN_SEED) -> np.ndarray:
@@ -62,12 +65,14 @@ def bounds(fields: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def default_design_size(n_fields: int) -> int:
-    """Candidates for a full quadratic surface in ``n_fields`` with residual degrees of
-    freedom to spare: its terms plus n_fields + 1."""
-    return _n_terms(n_fields) + n_fields + 1
+    """Candidates for a full quadratic surface in ``n_fields``: its terms and
+    :data:`SPARE_CANDIDATES` more, whose residuals give the surface's R²."""
+    return n_terms(n_fields) + SPARE_CANDIDATES
 
 
-def _n_terms(f: int) -> int:
+def n_terms(f: int) -> int:
+    """Terms of a full quadratic surface in f fields: 1, f linear, f squares, f(f-1)/2
+    products."""
     return 1 + 2 * f + f * (f - 1) // 2
 
 
@@ -84,7 +89,7 @@ def features(z: np.ndarray) -> np.ndarray:
 def feature_jacobian(z: np.ndarray) -> np.ndarray:
     """(F, terms) the derivative of :func:`features` at one point z (F,)."""
     f = len(z)
-    jac = np.zeros((f, _n_terms(f)))
+    jac = np.zeros((f, n_terms(f)))
     for i in range(f):
         jac[i, 1 + i] = 1.0
         jac[i, 1 + f + i] = 2.0 * z[i]
@@ -155,9 +160,7 @@ def minimise(q: Objective, starts: np.ndarray, fixed: dict[int, float] | None = 
         z0 = np.array(z0, dtype=float)
         for i, v in fixed.items():
             z0[i] = v
-        res = optimize.minimize(
-            q.value_and_gradient, z0, jac=True, method="L-BFGS-B", bounds=box
-        )
+        res = optimize.minimize(q.value_and_gradient, z0, jac=True, method="L-BFGS-B", bounds=box)
         if res.fun < best_q:
             best_z, best_q = np.clip(res.x, -1.0, 1.0), float(res.fun)
     return best_z, best_q
@@ -181,6 +184,14 @@ class Estimate:
     used: np.ndarray  # (K,) bool: the moment entered the objective
     boots: np.ndarray  # (B, F) the bootstrap estimates
     degrees_of_freedom: int  # moments used minus fields
+    sensitivity: np.ndarray  # (F, K) each moment's change over a field's range, in its se
+
+    def identifying(self, field: int, top: int = 3) -> list[tuple[str, float]]:
+        """The moments that move most with field ``field`` over its range: (name, shift in
+        standard errors), largest first."""
+        shift = np.where(self.used, self.sensitivity[field], 0.0)
+        order = np.argsort(-shift)[:top]
+        return [(self.names[k], float(shift[k])) for k in order if shift[k] > 0]
 
 
 def _scale(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -244,6 +255,12 @@ def estimate(
     boot_values = _unscale(boots, lo, hi)
     interval = np.percentile(boot_values, [2.5, 97.5], axis=0).T
     rise = np.array([_profile_rise(q, z_hat, i) for i in range(len(fields))]) - q_hat
+    sensitivity = np.empty((len(fields), len(target)))
+    for i in range(len(fields)):
+        low, high = z_hat.copy(), z_hat.copy()
+        low[i], high[i] = -1.0, 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sensitivity[i] = np.abs(emulator(high) - emulator(low)) / se
     return Estimate(
         fields=fields,
         candidates=np.asarray(candidates, dtype=float),
@@ -261,6 +278,7 @@ def estimate(
         used=used,
         boots=boot_values,
         degrees_of_freedom=int(used.sum()) - len(fields),
+        sensitivity=sensitivity,
     )
 
 

@@ -16,7 +16,6 @@ all; the spread of their estimates is the population table
 from __future__ import annotations
 
 import dataclasses
-import re
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -30,45 +29,16 @@ from pegexp.experiment.jobs import RunProgress, check_out_dir, run_plan
 from pegexp.experiment.store import ResultsDirError
 from pegexp.operator.config import PROFILE_NAMES, ProfileConfig
 from pegexp.twin import estimate as est
-from pegexp.twin.fields import check_fields
-from pegexp.twin.recording import Folder, Recording, RecordingError, read_folder
+from pegexp.twin.fields import DEFAULT_FIELDS, check_fields
+from pegexp.twin.recording import Folder, Recording, RecordingError, read_folder, recording
+from pegexp.twin.result import PersonFit, twin_label
 from pegexp.twin.simulate import simulation_plan, statistics_table
 from pegexp.twin.statistics import Moments
-
-LABEL_RE = re.compile(r"[^A-Za-z0-9_-]+")
+from pegexp.twin.write import write_fit
 
 
 class FitInterrupted(PegexpError):
     """Ctrl-C or SIGTERM during a fit's simulations: every finished one is kept."""
-
-
-@dataclasses.dataclass(frozen=True)
-class PersonFit:
-    recording: Recording
-    base: ProfileConfig
-    base_name: str
-    estimate: est.Estimate
-    twin_stats: dict[str, np.ndarray]  # the twin's trials at the estimate
-    twin_moments: np.ndarray  # (K,) their moments (simulated)
-    q_simulated: float  # the objective with the simulated moments
-    simulations: int
-    wall_time_s: float
-
-    @property
-    def label(self) -> str:
-        return twin_label(self.recording.label)
-
-    def profile(self) -> ProfileConfig:
-        """The twin: the base profile with every identified field at its estimate."""
-        e = self.estimate
-        chosen = zip(e.fields, e.value, e.identified, strict=True)
-        values = {f: float(v) for f, v, ok in chosen if ok}
-        return dataclasses.replace(self.base, **values)
-
-
-def twin_label(label: str) -> str:
-    """A label as a protocol name part (letters, digits, _ and -)."""
-    return LABEL_RE.sub("-", label).strip("-") or "person"
 
 
 def base_profile(folder: Folder, name: str) -> ProfileConfig:
@@ -97,12 +67,6 @@ def _run(plan, out: Path, executor: Executor, progress, *, derived: bool = False
     return pd.read_csv(out / plan.csv_name)
 
 
-def check_out(out: Path, plans: Sequence) -> None:
-    """Refuse, before anything is written, folders that hold another fit's simulations."""
-    for plan, path in plans:
-        check_out_dir(plan, path, fresh=False)
-
-
 def fit_person(
     rec: Recording,
     base: ProfileConfig,
@@ -113,7 +77,7 @@ def fit_person(
     *,
     design_size: int | None = None,
     n_boot: int = est.BOOTSTRAPS,
-    progress: Callable[[RunProgress], None] | None = None,
+    stage: Callable[[str], Callable[[RunProgress], None] | None] | None = None,
 ) -> PersonFit:
     """Fit ``fields`` of ``base`` to the person's trials ``rec`` (module docstring)."""
     started = time.perf_counter()
@@ -124,6 +88,7 @@ def fit_person(
     design = simulation_plan(
         f"twin-{label}-design", rec.protocols, rec.trials, base, fields, candidates
     )
+    progress = None if stage is None else stage(f"{rec.label}: {size} candidates x {rec.n} trials")
     rows = _run(design, out / label / "design", executor, progress)
     table = statistics_table(rows.to_dict("records"), size, rec.n)
     person = Moments(rec.stats, rec.offsets_mm)
@@ -133,6 +98,7 @@ def fit_person(
     fit = PersonFit(rec, base, base_name, e, {}, np.array([]), np.nan, 0, 0.0)
     at = np.array([[getattr(fit.profile(), f) for f in fields]])
     check = simulation_plan(f"twin-{label}", rec.protocols, rec.trials, base, fields, at)
+    progress = None if stage is None else stage(f"{rec.label}: the twin x {rec.n} trials")
     rows = _run(check, out / label / "twin", executor, progress, derived=True)
     twin_stats = {k: v[0] for k, v in statistics_table(rows.to_dict("records"), 1, rec.n).items()}
     twin_moments = Moments(twin_stats, rec.offsets_mm)(np.arange(rec.n)[None, :])[0]
@@ -175,5 +141,81 @@ def people(folder: Folder, subject: str | None, population: bool) -> list[str]:
     return found
 
 
-def open_folder(path: Path, condition: str | None) -> Folder:
-    return read_folder(Path(path), condition)
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """A fit checked and ready: every input validated, nothing written yet."""
+
+    recordings: tuple[Recording, ...]
+    base: ProfileConfig
+    base_name: str
+    fields: tuple[str, ...]
+    out_toml: Path
+    population: bool
+    design_size: int
+
+
+def prepare(
+    path: Path,
+    *,
+    profile: str = "expert",
+    fields: Sequence[str] | None = None,
+    out: Path | None = None,
+    condition: str | None = None,
+    subject: str | None = None,
+    population: bool = False,
+    design_size: int | None = None,
+) -> Prepared:
+    """Check a fit's every input (one-line PegexpError for the first fault), reading the
+    person's trials and their traces; nothing is written."""
+    fields = check_fields(tuple(DEFAULT_FIELDS if fields is None else fields))
+    folder = read_folder(Path(path), condition)
+    base = base_profile(folder, profile)
+    chosen = people(folder, subject, population)
+    size = design_size or est.default_design_size(len(fields))
+    if size < est.n_terms(len(fields)) + 1:
+        raise RecordingError(
+            f"--design: {size} candidates cannot fit a quadratic surface in {len(fields)} "
+            f"field(s) and say how well it fits (at least {est.n_terms(len(fields)) + 1})"
+        )
+    recordings = tuple(recording(folder, who) for who in chosen)
+    labels = [twin_label(r.label) for r in recordings]
+    if len(set(labels)) < len(labels):
+        raise RecordingError(f"the persons' labels collide as file names: {', '.join(labels)}")
+    if out is None:
+        name = "population.toml" if population else f"twin-{labels[0]}.toml"
+        out = Path(path) / "fit" / name
+    out = Path(out)
+    if out.suffix != ".toml":
+        raise RecordingError(f"--out: {out} should name a .toml file (the profile table)")
+    if out.is_dir():
+        raise RecordingError(f"--out: {out} is a folder; give the table's file name")
+    return Prepared(recordings, base, profile, fields, out, population, size)
+
+
+def run_fit(
+    prepared: Prepared,
+    executor: Executor,
+    *,
+    n_boot: int = est.BOOTSTRAPS,
+    stage: Callable[[str], Callable[[RunProgress], None] | None] | None = None,
+) -> tuple[list[PersonFit], list[Path]]:
+    """Fit every person of ``prepared``, write the files; (the fits, the files written).
+    ``stage(name)``: a progress callback for each run of simulations."""
+    folder = prepared.out_toml.parent
+    fits = []
+    for rec in prepared.recordings:
+        fits.append(
+            fit_person(
+                rec,
+                prepared.base,
+                prepared.base_name,
+                prepared.fields,
+                folder,
+                executor,
+                design_size=prepared.design_size,
+                n_boot=n_boot,
+                stage=stage,
+            )
+        )
+    population_of = prepared.base_name if prepared.population else None
+    return fits, write_fit(fits, prepared.out_toml, population_of=population_of)

@@ -1,0 +1,44 @@
+"""One person's fit, as :mod:`pegexp.twin.fit` makes it and :mod:`pegexp.twin.write`
+writes it."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+
+from pegexp.operator.config import ProfileConfig
+from pegexp.twin.estimate import Estimate
+from pegexp.twin.recording import Recording
+
+LABEL_RE = re.compile(r"[^A-Za-z0-9_-]+")
+
+
+@dataclasses.dataclass(frozen=True)
+class PersonFit:
+    recording: Recording
+    base: ProfileConfig
+    base_name: str
+    estimate: Estimate
+    twin_stats: dict[str, np.ndarray]  # the twin's trials at the estimate
+    twin_moments: np.ndarray  # (K,) their moments (simulated)
+    q_simulated: float  # the objective with the simulated moments
+    simulations: int
+    wall_time_s: float
+
+    @property
+    def label(self) -> str:
+        return twin_label(self.recording.label)
+
+    def profile(self) -> ProfileConfig:
+        """The twin: the base profile with every identified field at its estimate."""
+        e = self.estimate
+        chosen = zip(e.fields, e.value, e.identified, strict=True)
+        values = {f: float(v) for f, v, ok in chosen if ok}
+        return dataclasses.replace(self.base, **values)
+
+
+def twin_label(label: str) -> str:
+    """A label as a protocol name part (letters, digits, _ and -)."""
+    return LABEL_RE.sub("-", label).strip("-") or "person"

@@ -1,0 +1,153 @@
+"""``pegexp fit-operator`` as a user meets it: a synthetic person with known, non-default
+profile values records a small design's trials with ``pegexp run`` (stored as any
+operator's trials are), the fit gets the values back within its intervals, writes a
+twin table that a protocol takes, and a second run resumes instead of simulating again.
+The four-field and two-subject recoveries are slow (``tests/twin/test_recovery_slow.py``)."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+import trial_fakes
+from click.testing import CliRunner
+
+from pegexp.cli import main
+from pegexp.experiment.schema import load_protocol
+
+TRUE = {"visual_delay_s": 0.32, "force_compensation": 0.5}  # the expert's: 0.2 and 0.75
+PERSON = f"""
+name = "person"
+seed = 31
+[design]
+offsets_x_mm = [0.0, 10.0, 20.0, 30.0]
+runs = 3
+[conditions.autonomous]
+policy = "fixed"
+alpha = 1.0
+operator = "none"
+[conditions.shared]
+policy = "uncertainty"
+operator = "expert"
+[operator.expert]
+visual_delay_s = {TRUE["visual_delay_s"]}
+force_compensation = {TRUE["force_compensation"]}
+"""
+
+
+def _pegexp(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "pegexp", *args], cwd=cwd, capture_output=True, text=True
+    )
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("twin")
+    (tmp / "person.toml").write_text(PERSON)
+    done = _pegexp("run", "person.toml", "--out", "person", "--workers", "2", cwd=tmp)
+    assert done.returncode == 0, done.stderr
+    fields = ",".join(TRUE)
+    done = _pegexp("fit-operator", "person", "--fields", fields, "--workers", "2", cwd=tmp)
+    assert done.returncode == 0, done.stderr
+    (tmp / "first.out").write_text(done.stdout)
+    return tmp
+
+
+def test_the_fit_recovers_the_persons_values_within_its_intervals(fitted: Path):
+    rows = list(csv.DictReader((fitted / "person" / "fit" / "fit.csv").open()))
+    assert [r["field"] for r in rows] == list(TRUE)
+    for row in rows:
+        true = TRUE[row["field"]]
+        assert float(row["low"]) <= true <= float(row["high"]), row
+        assert row["identified"] == "True", row
+        assert row["trials"] == "12"  # the shared condition's; the autonomous are nobody's
+
+
+def test_the_fit_writes_its_files_and_says_what_it_found(fitted: Path):
+    folder = fitted / "person" / "fit"
+    names = {p.name for p in folder.iterdir()}
+    assert {"twin-person.toml", "fit.md", "fit.csv", "fit-person.png", "fit-person.pdf"} <= names
+    out = (fitted / "first.out").read_text()
+    assert "visual_delay_s" in out and "force_compensation" in out and "wrote" in out
+    md = (folder / "fit.md").read_text()
+    assert "| `visual_delay_s` |" in md and "Objective at the optimum" in md
+    # the figure is an image of some size, drawn from both the person and the twin
+    assert (folder / "fit-person.png").stat().st_size > 20_000
+
+
+def test_the_twin_table_pastes_into_a_protocol_that_runs_it(fitted: Path):
+    table = (fitted / "person" / "fit" / "twin-person.toml").read_text()
+    twin = tomllib.loads(table)["operator"]["twin-person"]
+    assert twin["fitts_b_s_per_bit"] == 0.12  # not fitted: the expert's, said so
+    assert "fitted to" in table and "not fitted: the expert profile's value" in table
+    protocol = fitted / "with-twin.toml"
+    protocol.write_text(
+        'name = "with-twin"\n[design]\noffsets_x_mm = [20.0]\nruns = 1\n'
+        '[conditions.shared]\npolicy = "uncertainty"\noperator = "twin-person"\n' + table
+    )
+    loaded = load_protocol(protocol)
+    assert loaded.operator.twins["twin-person"].visual_delay_s == twin["visual_delay_s"]
+    done = _pegexp("run", "with-twin.toml", "--out", "with-twin", cwd=fitted)
+    assert done.returncode == 0, done.stderr
+    assert "1/1" in done.stdout
+
+
+def test_a_second_fit_simulates_nothing_and_writes_the_same_numbers(fitted: Path):
+    before = (fitted / "person" / "fit" / "fit.csv").read_text()
+    done = _pegexp("fit-operator", "person", "--fields", ",".join(TRUE), cwd=fitted)
+    assert done.returncode == 0, done.stderr
+    assert "already done" in done.stdout and "0 already done" not in done.stdout
+    assert (fitted / "person" / "fit" / "fit.csv").read_text() == before
+
+
+# ---------------------------------------------------------------- bad input: one line, exit 2
+
+
+def _fit(*args: str):
+    return CliRunner().invoke(main, ["fit-operator", *args])
+
+
+def test_a_folder_with_no_operator_trials_is_refused(tmp_path: Path, fitted: Path):
+    only_machine = tmp_path / "auto.toml"
+    only_machine.write_text(PERSON.split("[conditions.shared]")[0])
+    done = _pegexp("run", str(only_machine), "--out", str(tmp_path / "auto"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    trial_fakes.one_line_error(_fit(str(tmp_path / "auto")), "nothing to fit")
+
+
+@pytest.mark.parametrize(
+    ("fields", "expected"),
+    [
+        ("visual_delay", "'visual_delay' is not a profile field"),
+        ("tremor_mm", "'tremor_mm' cannot be identified from a person's trials"),
+        ("visual_delay_s,visual_delay_s", "given twice"),
+    ],
+)
+def test_a_field_that_cannot_be_fitted_is_refused(fitted: Path, fields: str, expected: str):
+    trial_fakes.one_line_error(_fit(str(fitted / "person"), "--fields", fields), expected)
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--profile", "master"], "'master' is not a profile"),
+        (["--condition", "autonomous"], "has operator 'none': nothing to fit"),
+        (["--condition", "other"], "'other' is not a condition"),
+        (["--subject", "P9"], "'P9' has no trials"),
+        (["--population"], "a population needs two or more"),
+        (["--design", "3"], "cannot fit a quadratic surface"),
+        (["--out", "x.csv"], "should name a .toml file"),
+    ],
+)
+def test_other_bad_options_are_one_line(fitted: Path, args: list[str], expected: str):
+    result = _fit(str(fitted / "person"), "--fields", ",".join(TRUE), *args)
+    trial_fakes.one_line_error(result, expected)
+
+
+def test_a_missing_folder_is_one_line(tmp_path: Path):
+    trial_fakes.one_line_error(_fit(str(tmp_path / "nowhere")), "no such results folder")
