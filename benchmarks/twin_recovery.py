@@ -84,9 +84,10 @@ def main() -> None:
     wall_s = time.perf_counter() - started
     run = json.loads((person / "run.json").read_text())
     truths = {
-        f"subject {s['subject']}": {f: s["expert"][f] for f in TRUE} for s in run.get("subjects", [])
+        f"subject {s['subject']}": {f: s["expert"][f] for f in TRUE}
+        for s in run.get("subjects", [])
     } or {"person": TRUE}
-    rows = list(csv.DictReader((person / "fit" / "fit.csv").open()))
+    rows = list(csv.DictReader(((person / "fit") / "fit.csv").read_text().splitlines()))
     n_trials = int(rows[0]["trials"])
     print(f"fit of {len(truths)} person(s), {n_trials} trials each: {wall_s:.0f} s wall")
     print("| person | field | true | estimate | 95 % interval | covered |")

@@ -1101,7 +1101,11 @@ def fit_operator(
         sys.exit(130)
     for fit in fits:
         e = fit.estimate
-        click.echo(f"{fit.recording.label}: twin-{fit.label} ({fit.wall_time_s:.0f} s)")
+        kept = fit.simulations - fit.simulations_run
+        click.echo(
+            f"{fit.recording.label}: twin-{fit.label} ({fit.wall_time_s:.0f} s; "
+            f"{fit.simulations_run} simulations run, {kept} already done)"
+        )
         for i, name in enumerate(e.fields):
             lo, hi = e.interval[i]
             state = "" if e.identified[i] else "  not identified by these trials"

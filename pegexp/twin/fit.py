@@ -48,7 +48,9 @@ def base_profile(folder: Folder, name: str) -> ProfileConfig:
     return folder.protocol.operator.profile_named(name)
 
 
-def _run(plan, out: Path, executor: Executor, progress, *, derived: bool = False) -> pd.DataFrame:
+def _run(
+    plan, out: Path, executor: Executor, progress, *, derived: bool = False
+) -> tuple[pd.DataFrame, int]:
     """Run ``plan`` into ``out`` (resuming it); the rows. ``derived``: the plan follows from
     the fit's own results (the twin at the estimate), so a folder of another such plan is
     replaced rather than refused."""
@@ -64,7 +66,7 @@ def _run(plan, out: Path, executor: Executor, progress, *, derived: bool = False
             f"interrupted: {summary.done} of {summary.total} simulations are kept in {out};"
             " run the same command again to continue"
         )
-    return pd.read_csv(out / plan.csv_name)
+    return pd.read_csv(out / plan.csv_name), summary.ran
 
 
 def fit_person(
@@ -89,17 +91,17 @@ def fit_person(
         f"twin-{label}-design", rec.protocols, rec.trials, base, fields, candidates
     )
     progress = None if stage is None else stage(f"{rec.label}: {size} candidates x {rec.n} trials")
-    rows = _run(design, out / label / "design", executor, progress)
+    rows, ran = _run(design, out / label / "design", executor, progress)
     table = statistics_table(rows.to_dict("records"), size, rec.n)
     person = Moments(rec.stats, rec.offsets_mm)
     twins = [Moments({k: v[j] for k, v in table.items()}, rec.offsets_mm) for j in range(size)]
     success = person.names.index("success")
     e = est.estimate(fields, candidates, person, twins, success, n_boot=n_boot)
-    fit = PersonFit(rec, base, base_name, e, {}, np.array([]), np.nan, 0, 0.0)
+    fit = PersonFit(rec, base, base_name, e, {}, np.array([]), np.nan, 0, 0, 0.0)
     at = np.array([[getattr(fit.profile(), f) for f in fields]])
     check = simulation_plan(f"twin-{label}", rec.protocols, rec.trials, base, fields, at)
     progress = None if stage is None else stage(f"{rec.label}: the twin x {rec.n} trials")
-    rows = _run(check, out / label / "twin", executor, progress, derived=True)
+    rows, ran_twin = _run(check, out / label / "twin", executor, progress, derived=True)
     twin_stats = {k: v[0] for k, v in statistics_table(rows.to_dict("records"), 1, rec.n).items()}
     twin_moments = Moments(twin_stats, rec.offsets_mm)(np.arange(rec.n)[None, :])[0]
     use = e.used & np.isfinite(twin_moments)
@@ -111,6 +113,7 @@ def fit_person(
         twin_moments=twin_moments,
         q_simulated=q_sim,
         simulations=(size + 1) * rec.n,
+        simulations_run=ran + ran_twin,
         wall_time_s=time.perf_counter() - started,
     )
 

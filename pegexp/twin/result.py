@@ -24,7 +24,8 @@ class PersonFit:
     twin_stats: dict[str, np.ndarray]  # the twin's trials at the estimate
     twin_moments: np.ndarray  # (K,) their moments (simulated)
     q_simulated: float  # the objective with the simulated moments
-    simulations: int
+    simulations: int  # the design's and the twin's
+    simulations_run: int  # of which run by this session (the others were kept from before)
     wall_time_s: float
 
     @property

@@ -59,7 +59,7 @@ def fitted(tmp_path_factory) -> Path:
 
 
 def test_the_fit_recovers_the_persons_values_within_its_intervals(fitted: Path):
-    rows = list(csv.DictReader((fitted / "person" / "fit" / "fit.csv").open()))
+    rows = list(csv.DictReader(((fitted / "person" / "fit") / "fit.csv").read_text().splitlines()))
     assert [r["field"] for r in rows] == list(TRUE)
     for row in rows:
         true = TRUE[row["field"]]
@@ -101,7 +101,7 @@ def test_a_second_fit_simulates_nothing_and_writes_the_same_numbers(fitted: Path
     before = (fitted / "person" / "fit" / "fit.csv").read_text()
     done = _pegexp("fit-operator", "person", "--fields", ",".join(TRUE), cwd=fitted)
     assert done.returncode == 0, done.stderr
-    assert "already done" in done.stdout and "0 already done" not in done.stdout
+    assert "0 simulations run, 120 already done" in done.stdout
     assert (fitted / "person" / "fit" / "fit.csv").read_text() == before
 
 

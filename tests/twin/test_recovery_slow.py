@@ -28,7 +28,7 @@ def _recover(tmp: Path, population: bool) -> tuple[list[dict], dict]:
     fit = [*pegexp, "fit-operator", str(tmp / "p"), *(["--population"] if population else [])]
     done = subprocess.run(fit, cwd=tmp, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    rows = list(csv.DictReader((tmp / "p" / "fit" / "fit.csv").open()))
+    rows = list(csv.DictReader(((tmp / "p" / "fit") / "fit.csv").read_text().splitlines()))
     info = json.loads((tmp / "p" / "run.json").read_text())
     return rows, info
 

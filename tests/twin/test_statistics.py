@@ -36,11 +36,7 @@ def test_reaction_counts_from_the_hole_in_view_to_the_crossing_toward_it():
     z = np.linspace(0.2, 0.0, 41)
     lead = np.zeros(41)
     lead[30:] = np.linspace(0.0, 6.0, 11)  # the handle moves off toward the hole from t=1.5 s
-    t_view = next(
-        k * 0.05
-        for k in range(41)
-        if math.dist((0.40, 0.0, z[k] + 0.08), HOLE) <= 0.160
-    )
+    t_view = next(k * 0.05 for k in range(41) if math.dist((0.40, 0.0, z[k] + 0.08), HOLE) <= 0.160)
     step = 6.0 / 10  # mm per sample
     t_cross = 1.5 + 0.05 * CORRECTION_MM / step
     assert reaction_time_s(_trace(z, lead), camera, HOLE) == pytest.approx(t_cross - t_view)
