@@ -10,11 +10,14 @@ the hundreds of objective evaluations a direct search would take. Instead:
 2. **Emulator.** Each moment (:class:`pegexp.twin.statistics.Moments`) is a
    quadratic response surface in the fields (scaled to [-1, 1]), fitted by least
    squares over the J candidates; its R² is reported.
-3. **Objective.** Q(θ) = Σ_k (m_k - μ_k(θ))² / (2 se_k²): the person's moments
-   m_k, the emulated twin's μ_k(θ), se_k the bootstrap standard error of m_k over
-   the person's trials (the factor 2 is the method of simulated moments' 1 + 1/R
-   with one simulated trial per recorded one). Minimised with Nelder-Mead inside
-   the ranges, started from the best candidates.
+3. **Objective.** Q(θ) = Σ_k (m_k - μ_k(θ))² / se_k²: the person's moments m_k,
+   the emulated twin's μ_k(θ), se_k the standard error of their difference: the
+   bootstrap variance of m_k over the person's trials plus that of the twin's
+   moment over the same resamples at the candidate nearest the person (the
+   method of simulated moments' 1 + 1/R, with one simulated trial per recorded
+   one, measured rather than assumed). Minimised inside the ranges (L-BFGS-B on
+   Q's exact gradient: the surfaces are quadratic), started from the best
+   candidates and the centre.
 4. **Intervals.** A paired bootstrap over the person's trials (resampled within
    each offset, the twin's simulated trials with the same indices): each resample
    refits the emulator and minimises again; the 2.5 and 97.5 percentiles are the
@@ -178,7 +181,7 @@ class Estimate:
     q_min: float  # the objective at the optimum (emulated)
     names: tuple[str, ...]  # the moments
     target: np.ndarray  # (K,) the person's moments
-    se: np.ndarray  # (K,) their bootstrap standard errors
+    se: np.ndarray  # (K,) the standard errors of person minus twin
     emulated: np.ndarray  # (K,) the twin's moments at the estimate (emulated)
     r2: np.ndarray  # (K,) the emulator's R² per moment
     used: np.ndarray  # (K,) bool: the moment entered the objective
@@ -234,13 +237,23 @@ def estimate(
     person_boot = person_moments(resamples)  # (B, K)
     twin_boot = np.stack([m(resamples) for m in twin_moments])  # (J, B, K)
     twin_all = np.stack([m(every)[0] for m in twin_moments])  # (J, K)
-    se = np.nanstd(person_boot, axis=0, ddof=1)
-    # A success rate of 0 or 1 has no bootstrap spread: its binomial error with the
-    # rate pulled off the edge (Agresti-Coull's (s + 1) / (n + 2)) instead.
-    rate = (target[success_moment] * n + 1.0) / (n + 2.0)
-    se[success_moment] = max(se[success_moment], math.sqrt(rate * (1 - rate) / n))
-    weights = np.where(np.isfinite(se) & (se > 0), 1.0 / (2.0 * np.maximum(se, 1e-12) ** 2), 0.0)
+    # The standard error of person minus twin: each one's bootstrap variance, the twin's at
+    # the candidate nearest the person (its trials are as noisy as the twin's near the fit).
     emulator = Emulator(z, twin_all)
+    person_var = np.nanvar(person_boot, axis=0, ddof=1)
+    rough = np.nansum((twin_all - target) ** 2 / np.where(person_var > 0, person_var, np.inf), 1)
+    nearest = int(np.argmin(rough))
+    twin_var = np.nanvar(twin_boot[nearest], axis=0, ddof=1)
+    # A success rate of 0 or 1 has no bootstrap spread: its binomial variance with the
+    # rate pulled off the edge (Agresti-Coull's (s + 1) / (n + 2)) instead.
+    for rate, var in (
+        (target[success_moment], person_var),
+        (twin_all[nearest, success_moment], twin_var),
+    ):
+        pulled = (rate * n + 1.0) / (n + 2.0)
+        var[success_moment] = max(var[success_moment], pulled * (1 - pulled) / n)
+    se = np.sqrt(person_var + twin_var)
+    weights = np.where(np.isfinite(se) & (se > 0), 1.0 / np.maximum(se, 1e-12) ** 2, 0.0)
     q = Objective(emulator, target, weights)
     used = q.use
     order = np.argsort([q(zj) for zj in z])

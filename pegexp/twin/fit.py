@@ -106,7 +106,7 @@ def fit_person(
     twin_moments = Moments(twin_stats, rec.offsets_mm)(np.arange(rec.n)[None, :])[0]
     use = e.used & np.isfinite(twin_moments)
     d = e.target[use] - twin_moments[use]
-    q_sim = float(np.sum(d * d / (2.0 * e.se[use] ** 2)))
+    q_sim = float(np.sum(d * d / e.se[use] ** 2))
     return dataclasses.replace(
         fit,
         twin_stats=twin_stats,

@@ -62,7 +62,7 @@ def profile_toml(fit: PersonFit) -> str:
     rec = fit.recording
     who = f" ({rec.subject})" if rec.subject else ""
     lines = [
-        f"# A synthetic twin of the person{who} of {rec.path}, condition {rec.condition!r}:",
+        f"# A synthetic twin of the person{who} in {rec.path}, condition {rec.condition!r}:",
         f"# pegexp fit-operator, {rec.n} trials. Paste into a protocol and name it as a",
         f'# condition\'s operator: operator = "twin-{fit.label}".',
         f"[operator.twin-{fit.label}]",
@@ -187,7 +187,8 @@ def markdown(fits: Sequence[PersonFit]) -> str:
         "Simulated method of moments (pegexp fit-operator): the twin is simulated on the",
         "person's own trials (their offsets, goal errors and seeds) at a Latin hypercube of",
         "candidate profiles; each moment is a quadratic surface over the candidates; the",
-        "estimate minimises Q = sum (person - twin)^2 / (2 se^2); the intervals are the",
+        "estimate minimises Q = sum (person - twin)^2 / se^2 (se: that of the difference);",
+        "the intervals are the",
         "2.5-97.5 percentiles of a paired bootstrap over the person's trials (within each",
         "offset). A field is *not identified* when its profile of Q stays within "
         f"{IDENTIFIED_DELTA_Q:.2f}",
@@ -208,17 +209,22 @@ def figure(fit: PersonFit, out: Path) -> list[Path]:
     fig = Figure(figsize=(12, 3.8))
     axes = fig.subplots(1, 3)
     width = 0.35 * (levels[1] - levels[0] if len(levels) > 1 else 1.0)
-    for who, data, colour, shift in (
-        ("person", rec.stats, PERSON_COLOUR, -0.5),
-        (f"twin-{fit.label}", fit.twin_stats, TWIN_COLOUR, 0.5),
+    for who, data, colour, shift, style in (
+        ("person", rec.stats, PERSON_COLOUR, -0.5, {"marker": "o", "ms": 9, "ls": "-"}),
+        (f"twin-{fit.label}", fit.twin_stats, TWIN_COLOUR, 0.5, {"marker": "s", "ls": "--"}),
     ):
         rates = [np.nanmean(data["success"][offsets == x]) * 100 for x in levels]
-        axes[0].plot(levels, rates, "o-", color=colour, label=who)
+        axes[0].plot(levels, rates, color=colour, label=who, **style)
         for ax, name in ((axes[1], "time_s"), (axes[2], "handle_path_mm")):
             groups = [data[name][(offsets == x) & np.isfinite(data[name])] for x in levels]
             at = [x + shift * width for x in levels]
             box = ax.boxplot(
-                groups, positions=at, widths=width * 0.9, patch_artist=True, manage_ticks=False
+                groups,
+                positions=at,
+                widths=width * 0.9,
+                patch_artist=True,
+                manage_ticks=False,
+                showfliers=False,
             )
             for patch in box["boxes"]:
                 patch.set(facecolor=colour, alpha=0.45, edgecolor=colour)
