@@ -34,12 +34,27 @@ QUICK = {
     "render_speed.py": ["--size", "64x48", "--fps", "2", "--repeats", "1"],
     "trajectory_speed.py": ["--calls", "20", "--repeats", "1"],
     "env_overhead.py": ["--repeats", "1"],
+    # two trials recorded, then a one-field fit on four candidates (ten simulations)
+    "twin_recovery.py": [
+        "--out",
+        "{tmp}",
+        "--runs",
+        "1",
+        "--offsets-mm",
+        "0,30",
+        "--fields",
+        "visual_delay_s",
+        "--design",
+        "4",
+    ],
 }
 # three fresh interpreters, one of them starting a Dask LocalCluster: tens of seconds
 SLOW = {
     "protocol_speed.py": ["--runs", "1", "--repeats", "1", "--offsets-mm", "0"],
     # seven trials by the scripted person in headless Chromium, then two pegexp runs
     "station_pilot.py": ["--out", "{tmp}", "--runs", "1"],
+    # the expert and one field at its two ends, on the paper's seven offsets once
+    "twin_sensitivity.py": ["--out", "{tmp}", "--runs", "1", "--fields", "tremor_mm"],
 }
 
 

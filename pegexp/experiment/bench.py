@@ -32,7 +32,7 @@ class Setup:
         self.key = setup_key(protocol)
         rates, scene = protocol.rates, protocol.scene
         self.hole_nominal_m = np.array(scene.hole_position_mm) * MM
-        self.goal_nominal_m = self.hole_nominal_m - np.array([0.0, 0.0, scene.goal_depth_mm * MM])
+        self.goal_nominal_m = self.hole_nominal_m - np.array(scene.goal_below_hole_m)
         # the goal's place relative to the hole's (the same below the true hole and below
         # the machine's estimate of it), m
         self.goal_below_hole_m = self.hole_nominal_m - self.goal_nominal_m

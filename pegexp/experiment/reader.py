@@ -77,7 +77,7 @@ def _build(cls: type, data: Any, path: str) -> Any:
     kwargs = {}
     for key, value in data.items():
         field = fields[key]
-        kwargs[key] = _convert(hints[key], value, join_key(path, key), field.metadata)
+        kwargs[key] = _convert(hints[key], value, _field_path(path, field), field.metadata)
     for group in getattr(cls, "EXCLUSIVE_KEYS", ()):
         given = [k for k in group if kwargs.get(k)]
         if len(given) > 1:
@@ -85,6 +85,11 @@ def _build(cls: type, data: Any, path: str) -> Any:
         if given:  # the one given replaces the others' defaults
             kwargs.update({k: () for k in group if k not in given})
     return cls(**kwargs)
+
+
+def _field_path(path: str, field: dataclasses.Field) -> str:
+    """A field's dotted key in messages: a gathering field's tables sit in its section."""
+    return path if "gathers" in field.metadata else join_key(path, field.name)
 
 
 def _gathered(fields: Mapping[str, dataclasses.Field], data: Mapping[str, Any], path: str):
@@ -262,7 +267,7 @@ def check_tree(obj: Any, path: str = "") -> None:
     for field in dataclasses.fields(obj):
         value = getattr(obj, field.name)
         if dataclasses.is_dataclass(value) or isinstance(value, Mapping):
-            check_tree(value, join_key(path, field.name))
+            check_tree(value, _field_path(path, field))
     check = getattr(obj, "check", None)
     if check is not None:
         try:

@@ -60,6 +60,12 @@ class SceneConfig:
     )
     d_e_mode: str = param("height", doc="'height' above the nominal surface or 'closest' distance")
 
+    @property
+    def goal_below_hole_m(self) -> tuple[float, float, float]:
+        """The hole's place relative to the goal, m: the goal lies ``goal_depth_mm`` below
+        it on its axis (the same below the true hole and below an estimate of it)."""
+        return (0.0, 0.0, self.goal_depth_mm * 1e-3)
+
     def check(self) -> None:
         if len(self.hole_position_mm) != 3:
             raise ConfigError("hole_position_mm", "expected three numbers (x, y, z)")

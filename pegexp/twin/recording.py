@@ -135,7 +135,6 @@ def recording(found: Folder, person: str) -> Recording:
     levels: dict[int, int] = {}
     protocols: list[Protocol] = []
     specs, rows = [], []
-    hole_to_goal = None
     for row in mine.to_dict("records"):
         trial = int(row["trial"])
         level = level_of_trial(protocol, trial) if protocol.design.factors else None
@@ -144,12 +143,14 @@ def recording(found: Folder, person: str) -> Recording:
             levels[index] = len(protocols)
             protocols.append(protocol if level is None else level.protocol)
         own = protocols[levels[index]]
-        if hole_to_goal is None:
-            hole_to_goal = np.array([0.0, 0.0, own.scene.goal_depth_mm / 1000.0])
         trace = folder.load_trace(trial)
         rows.append(
             trial_statistics(
-                row, trace, own.operator.camera, hole_to_goal, own.outcome.time_limit_s
+                row,
+                trace,
+                own.operator.camera,
+                np.array(own.scene.goal_below_hole_m),
+                own.outcome.time_limit_s,
             )
         )
         specs.append(
