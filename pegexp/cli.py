@@ -1087,18 +1087,25 @@ def fit_operator(
     )
     stages = _Stages(_console())
     again = ["pegexp", *sys.argv[1:]]  # the same command continues: the fit resumes
-    try:
-        (fits, paths), caught = _run_jobs(
-            lambda: run_fit(prepared, executor, stage=stages),
-            noun="simulation",
-            path=prepared.out_toml.parent,
-            again=again,
-            executor=executor,
-            show=stages,
-        )
-    except FitInterrupted as err:
-        click.echo(str(err))
-        sys.exit(130)
+
+    def fit_or_stop():
+        try:
+            return run_fit(prepared, executor, stage=stages)
+        except FitInterrupted as stopped:  # Ctrl-C or SIGTERM during simulations
+            return stopped
+
+    done, caught = _run_jobs(
+        fit_or_stop,
+        noun="simulation",
+        path=prepared.out_toml.parent,
+        again=again,
+        executor=executor,
+        show=stages,
+    )
+    if isinstance(done, FitInterrupted):
+        click.echo(f"{done} ({_interrupted_text(caught)})")
+        sys.exit(caught.exit_code)
+    fits, paths = done
     for fit in fits:
         e = fit.estimate
         kept = fit.simulations - fit.simulations_run

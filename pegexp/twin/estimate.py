@@ -206,10 +206,15 @@ def _unscale(z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def stratified_resamples(offsets: np.ndarray, n_boot: int, seed: int) -> np.ndarray:
-    """(n_boot, n) trial indices, each resample drawn with replacement within each offset."""
+    """(n_boot, n) trial indices, each resample drawn with replacement within each offset;
+    from all the trials at once when an offset has a single trial (within it a resample
+    could only repeat it, and would say nothing of the noise)."""
     rng = np.random.default_rng(seed)
     out = np.empty((n_boot, len(offsets)), dtype=int)
-    for x in sorted(set(offsets.tolist())):
+    levels = sorted(set(offsets.tolist()))
+    if min(int(np.sum(offsets == x)) for x in levels) < 2:
+        return rng.choice(len(offsets), size=(n_boot, len(offsets)), replace=True)
+    for x in levels:
         where = np.flatnonzero(offsets == x)
         out[:, where] = rng.choice(where, size=(n_boot, len(where)), replace=True)
     return out

@@ -24,7 +24,6 @@ from pegexp.operator.config import ProfileConfig
 class Fittable:
     lo: float
     hi: float
-    statistics: tuple[str, ...]  # the moments (by statistic) that identify it
     meaning: str
 
 
@@ -32,25 +31,21 @@ FITTABLE: dict[str, Fittable] = {
     "visual_delay_s": Fittable(
         0.12,
         0.45,
-        ("reaction_s", "time_s"),
         "visual reaction delay (simple reaction 0.15-0.3 s; older or tired people slower)",
     ),
     "fitts_b_s_per_bit": Fittable(
         0.05,
         0.25,
-        ("time_s", "time_in_charge_s"),
         "Fitts' slope of the corrective movements (pointing: 0.1-0.15 s/bit)",
     ),
     "motor_noise_fraction": Fittable(
         0.02,
         0.18,
-        ("handle_path_mm", "time_s", "time_in_charge_s"),
         "endpoint scatter per unit movement (Harris & Wolpert: a few to 15 %)",
     ),
     "force_compensation": Fittable(
         0.3,
         0.9,
-        ("handle_work_j", "mean_handle_force_n", "disagreement_mm"),
         "share of the felt guidance force pushed against when in charge",
     ),
 }

@@ -31,7 +31,7 @@ from pegexp.operator.config import PROFILE_NAMES, ProfileConfig
 from pegexp.twin import estimate as est
 from pegexp.twin.fields import DEFAULT_FIELDS, check_fields
 from pegexp.twin.recording import Folder, Recording, RecordingError, read_folder, recording
-from pegexp.twin.result import PersonFit, twin_label
+from pegexp.twin.result import PersonFit, twin_label, twin_profile
 from pegexp.twin.simulate import simulation_plan, statistics_table
 from pegexp.twin.statistics import Moments
 from pegexp.twin.write import write_fit
@@ -97,8 +97,8 @@ def fit_person(
     twins = [Moments({k: v[j] for k, v in table.items()}, rec.offsets_mm) for j in range(size)]
     success = person.names.index("success")
     e = est.estimate(fields, candidates, person, twins, success, n_boot=n_boot)
-    fit = PersonFit(rec, base, base_name, e, {}, np.array([]), np.nan, 0, 0, 0.0)
-    at = np.array([[getattr(fit.profile(), f) for f in fields]])
+    twin = twin_profile(base, e)
+    at = np.array([[getattr(twin, f) for f in fields]])
     check = simulation_plan(f"twin-{label}", rec.protocols, rec.trials, base, fields, at)
     progress = None if stage is None else stage(f"{rec.label}: the twin x {rec.n} trials")
     rows, ran_twin = _run(check, out / label / "twin", executor, progress, derived=True)
@@ -107,8 +107,11 @@ def fit_person(
     use = e.used & np.isfinite(twin_moments)
     d = e.target[use] - twin_moments[use]
     q_sim = float(np.sum(d * d / e.se[use] ** 2))
-    return dataclasses.replace(
-        fit,
+    return PersonFit(
+        recording=rec,
+        base=base,
+        base_name=base_name,
+        estimate=e,
         twin_stats=twin_stats,
         twin_moments=twin_moments,
         q_simulated=q_sim,

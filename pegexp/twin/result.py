@@ -33,13 +33,17 @@ class PersonFit:
         return twin_label(self.recording.label)
 
     def profile(self) -> ProfileConfig:
-        """The twin: the base profile with every identified field at its estimate."""
-        e = self.estimate
-        chosen = zip(e.fields, e.value, e.identified, strict=True)
-        values = {f: float(v) for f, v, ok in chosen if ok}
-        return dataclasses.replace(self.base, **values)
+        """The twin (:func:`twin_profile`)."""
+        return twin_profile(self.base, self.estimate)
 
 
 def twin_label(label: str) -> str:
     """A label as a protocol name part (letters, digits, _ and -)."""
     return LABEL_RE.sub("-", label).strip("-") or "person"
+
+
+def twin_profile(base: ProfileConfig, estimate: Estimate) -> ProfileConfig:
+    """The twin: ``base`` with every identified field at its estimate (the others keep the
+    base's value: no value is invented for a field the trials do not pin down)."""
+    chosen = zip(estimate.fields, estimate.value, estimate.identified, strict=True)
+    return dataclasses.replace(base, **{f: float(v) for f, v, ok in chosen if ok})

@@ -5,7 +5,7 @@
   fitted or not identified), to paste into a protocol and name as a condition's
   operator; with ``--population`` also ``population.toml``: an
   ``[operator.population.<profile>]`` table of the fitted fields' spread across the
-  persons (normal, mean and sd of their estimates).
+  persons (:func:`population_toml`).
 - ``fit.md``: per person the estimates and intervals, what identifies each field,
   the moments (person, twin emulated, twin simulated) and the objective.
 - ``fit.csv``: one row per (person, field).
@@ -85,26 +85,31 @@ def profile_toml(fit: PersonFit) -> str:
 
 def population_toml(fits: Sequence[PersonFit], profile: str, folder: Path) -> str:
     """``[operator.population.<profile>]``: each field identified for every person, as a
-    normal spread with the mean and sd of the persons' estimates (the sd holds each
-    estimate's own error too: an upper bound of the spread between people)."""
+    normal spread across people. Its mean is the persons' mean estimate; its sd the spread
+    between people by the method of moments: the variance of the estimates less the mean
+    of their own (bootstrap) variances, 0 when the estimates differ no more than their
+    errors do."""
     fields = fits[0].estimate.fields
     lines = [
         f"# The spread of {', '.join(fields)} across the {len(fits)} persons of {folder}",
-        "# (pegexp fit-operator --population; each person fitted alone). The sd includes",
-        "# each estimate's own error, so it is an upper bound of the spread between people.",
+        "# (pegexp fit-operator --population; each person fitted alone). sd: the variance of",
+        "# the estimates less their own bootstrap variances; from this few persons it is",
+        "# itself uncertain.",
         f"[operator.population.{profile}]",
     ]
     for i, f in enumerate(fields):
-        values = np.array([fit.estimate.value[i] for fit in fits])
-        ok = [fit.estimate.identified[i] for fit in fits]
-        if not all(ok):
+        if not all(fit.estimate.identified[i] for fit in fits):
             lines.append(f"# {f}: not identified for every person; left out")
             continue
-        mean, sd = float(values.mean()), float(values.std(ddof=1))
+        values = np.array([fit.estimate.value[i] for fit in fits])
+        own = np.array([np.var(fit.estimate.boots[:, i], ddof=1) for fit in fits])
+        between = max(0.0, float(values.var(ddof=1) - own.mean()))
+        sd = float(np.sqrt(between))
         each = ", ".join(_g(v) for v in values)
+        note = "" if sd > 0 else "; they differ no more than their own errors"
         lines.append(
-            f'{f} = {{ dist = "normal", mean = {_g(mean)}, sd = {_g(sd)} }}'
-            f"  # fitted to {folder}: {each}"
+            f'{f} = {{ dist = "normal", mean = {_g(values.mean())}, sd = {_g(sd)} }}'
+            f"  # fitted to {folder}: {each}{note}"
         )
     return "\n".join(lines) + "\n"
 
@@ -161,6 +166,7 @@ def _person_markdown(fit: PersonFit) -> list[str]:
             f"| `{f}` | {value} | [{_g(lo)}, {_g(hi)}] | [{_g(spec.lo)}, {_g(spec.hi)}] "
             f"| {ident} | {moves} |"
         )
+    lines += ["", *(f"- `{f}`: {FITTABLE[f].meaning}" for f in e.fields)]
     lines += [
         "",
         f"Objective at the optimum: Q = {e.q_min:.2f} on the emulator, "

@@ -99,3 +99,9 @@ def test_a_resample_keeps_each_offsets_count():
     draws = est.stratified_resamples(offsets, 50, seed=1)
     for row in draws:
         np.testing.assert_array_equal(offsets[row], offsets)
+
+
+def test_a_design_of_one_trial_per_offset_is_resampled_across_offsets():
+    offsets = np.array([0.0, 10.0, 20.0, 30.0])
+    draws = est.stratified_resamples(offsets, 200, seed=2)
+    assert len({tuple(offsets[row]) for row in draws}) > 1  # not the one set every time

@@ -7,6 +7,7 @@ The four-field and two-subject recoveries are slow (``tests/twin/test_recovery_s
 from __future__ import annotations
 
 import csv
+import signal
 import subprocess
 import sys
 import tomllib
@@ -103,6 +104,24 @@ def test_a_second_fit_simulates_nothing_and_writes_the_same_numbers(fitted: Path
     assert done.returncode == 0, done.stderr
     assert "0 simulations run, 120 already done" in done.stdout
     assert (fitted / "person" / "fit" / "fit.csv").read_text() == before
+
+
+def test_sigterm_keeps_the_finished_simulations_and_the_same_command_continues(fitted: Path):
+    out = fitted / "stopped" / "twin-person.toml"
+    cmd = [sys.executable, "-m", "pegexp", "fit-operator", str(fitted / "person")]
+    cmd += ["--fields", "visual_delay_s", "--design", "4", "--out", str(out), "--workers", "1"]
+    design = out.parent / "person" / "design"
+    proc = trial_fakes.start_and_wait(cmd, design, rows=3, timeout_s=120)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    said = proc.log.read_text()
+    assert "simulations are kept in" in said and "run the same command again" in said
+    kept = trial_fakes.rows_in(design)
+    assert 3 <= kept < 60 and not out.exists()
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert f"{60 - kept + 12} simulations run, {kept} already done" in done.stdout
+    assert out.is_file()
 
 
 # ---------------------------------------------------------------- bad input: one line, exit 2

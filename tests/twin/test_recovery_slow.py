@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from pegexp.experiment.schema import load_protocol
+
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import twin_recovery  # noqa: E402  (the benchmark's person protocol)
@@ -51,3 +53,11 @@ def test_each_of_two_subjects_is_recovered_and_the_population_table_is_written(t
     table = (tmp_path / "p" / "fit" / "population.toml").read_text()
     assert "[operator.population.expert]" in table
     assert all(f'{field} = {{ dist = "normal"' in table for field in twin_recovery.TRUE)
+    # the table is a population a study draws its subjects from
+    study = tmp_path / "study.toml"
+    study.write_text(
+        'name = "study"\n[design]\noffsets_x_mm = [10.0]\nruns = 1\nsubjects = 3\n'
+        '[conditions.shared]\npolicy = "uncertainty"\noperator = "expert"\n' + table
+    )
+    spreads = load_protocol(study).operator.population["expert"]
+    assert set(spreads) == set(twin_recovery.TRUE)
