@@ -992,6 +992,11 @@ def _int_option(option: str, text: str, lo: int, hi: int) -> int:
     return value
 
 
+# pegexp.twin.fields.DEFAULT_FIELDS, spelled here so that --help loads no model
+# (tests/twin/test_fit_operator.py holds the two equal)
+FIT_FIELDS = ("visual_delay_s", "fitts_b_s_per_bit", "motor_noise_fraction", "force_compensation")
+
+
 class _Stages:
     """One progress display per run of simulations of a fit (each its own total)."""
 
@@ -1021,7 +1026,11 @@ def _simulation_line(p) -> str:
 @click.option(
     "--profile", default="expert", show_default=True, help="base profile of the unfitted values"
 )
-@click.option("--fields", default=None, help="profile fields to fit, comma-separated")
+@click.option(
+    "--fields",
+    default=None,
+    help="profile fields to fit, comma-separated (default: " + ", ".join(FIT_FIELDS) + ")",
+)
 @click.option(
     "--out",
     "out_file",
@@ -1034,7 +1043,11 @@ def _simulation_line(p) -> str:
 @click.option("--subject", default=None, help="the person to fit, when the folder holds several")
 @click.option("--population", is_flag=True, help="fit every person; write a population table")
 @click.option(
-    "--design", "design_size", type=POSITIVE_INT, default=None, help="candidate profiles simulated"
+    "--design",
+    "design_size",
+    type=POSITIVE_INT,
+    default=None,
+    help="candidate profiles simulated (default: a quadratic surface's terms + 3)",
 )
 @click.option("--workers", type=POSITIVE_INT, default=None, help=WORKERS_HELP)
 @_executor_options

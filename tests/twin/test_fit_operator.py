@@ -168,5 +168,12 @@ def test_other_bad_options_are_one_line(fitted: Path, args: list[str], expected:
     trial_fakes.one_line_error(result, expected)
 
 
+def test_the_help_names_the_default_fields():
+    from pegexp.cli import FIT_FIELDS
+    from pegexp.twin.fields import DEFAULT_FIELDS
+
+    assert FIT_FIELDS == DEFAULT_FIELDS
+
+
 def test_a_missing_folder_is_one_line(tmp_path: Path):
     trial_fakes.one_line_error(_fit(str(tmp_path / "nowhere")), "no such results folder")
