@@ -25,7 +25,7 @@ from pegexp.experiment.jobs import run_plan
 from pegexp.experiment.runner import plan_trials
 from pegexp.experiment.schema import load_protocol
 from pegexp.sim import import_pybullet_quietly
-from pegexp.twin.estimate import stratified_resamples
+from pegexp.twin.estimate import stratified_resamples, success_variance_floor
 from pegexp.twin.simulate import PersonTrial, simulation_plan, statistics_table
 from pegexp.twin.statistics import Moments
 
@@ -102,16 +102,18 @@ def main() -> None:
 
     (expert,) = read(reference, args.out / "expert", 1)
     boots = expert(stratified_resamples(offsets, 300, seed=24))
-    se = np.nanstd(boots, axis=0, ddof=1)
+    var = np.nanvar(boots, axis=0, ddof=1)
     names = expert.names
+    k = names.index("success")
+    var[k] = max(var[k], success_variance_floor(expert.of_all()[k], len(trials)))
+    se = np.sqrt(var)
     print(f"{len(trials)} trials per profile, {wall:.0f} s wall")
     print("| field | range | largest shifts of a moment over the range (in se) |")
     print("|:--|:--|:--|")
     for field, plan in moments_of.items():
         low, high = read(plan, args.out / field, 2)
-        every = np.arange(len(trials))[None, :]
         with np.errstate(divide="ignore", invalid="ignore"):
-            shift = np.abs(high(every)[0] - low(every)[0]) / se
+            shift = np.abs(high.of_all() - low.of_all()) / se
         order = np.argsort(-np.nan_to_num(shift))[:3]
         lo, hi = RANGES[field]
         text = ", ".join(f"{names[k]} {shift[k]:.1f}" for k in order)

@@ -205,6 +205,14 @@ def _unscale(z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return lo + (np.asarray(z) + 1.0) * 0.5 * (hi - lo)
 
 
+def success_variance_floor(rate: float, n: int) -> float:
+    """The least variance of a success rate over n trials: a rate of 0 or 1 has no bootstrap
+    spread, so its binomial variance with the rate pulled off the edge (Agresti-Coull's
+    (s + 1) / (n + 2))."""
+    pulled = (rate * n + 1.0) / (n + 2.0)
+    return pulled * (1.0 - pulled) / n
+
+
 def stratified_resamples(offsets: np.ndarray, n_boot: int, seed: int) -> np.ndarray:
     """(n_boot, n) trial indices, each resample drawn with replacement within each offset;
     from all the trials at once when an offset has a single trial (within it a resample
@@ -236,12 +244,11 @@ def estimate(
     lo, hi = bounds(fields)
     z = _scale(np.asarray(candidates, dtype=float), lo, hi)
     n = len(person_moments.offsets_mm)
-    every = np.arange(n)[None, :]
-    target = person_moments(every)[0]
+    target = person_moments.of_all()
     resamples = stratified_resamples(person_moments.offsets_mm, n_boot, seed)
     person_boot = person_moments(resamples)  # (B, K)
     twin_boot = np.stack([m(resamples) for m in twin_moments])  # (J, B, K)
-    twin_all = np.stack([m(every)[0] for m in twin_moments])  # (J, K)
+    twin_all = np.stack([m.of_all() for m in twin_moments])  # (J, K)
     # The standard error of person minus twin: each one's bootstrap variance, the twin's at
     # the candidate nearest the person (its trials are as noisy as the twin's near the fit).
     emulator = Emulator(z, twin_all)
@@ -249,14 +256,11 @@ def estimate(
     rough = np.nansum((twin_all - target) ** 2 / np.where(person_var > 0, person_var, np.inf), 1)
     nearest = int(np.argmin(rough))
     twin_var = np.nanvar(twin_boot[nearest], axis=0, ddof=1)
-    # A success rate of 0 or 1 has no bootstrap spread: its binomial variance with the
-    # rate pulled off the edge (Agresti-Coull's (s + 1) / (n + 2)) instead.
     for rate, var in (
         (target[success_moment], person_var),
         (twin_all[nearest, success_moment], twin_var),
     ):
-        pulled = (rate * n + 1.0) / (n + 2.0)
-        var[success_moment] = max(var[success_moment], pulled * (1 - pulled) / n)
+        var[success_moment] = max(var[success_moment], success_variance_floor(rate, n))
     se = np.sqrt(person_var + twin_var)
     weights = np.where(np.isfinite(se) & (se > 0), 1.0 / np.maximum(se, 1e-12) ** 2, 0.0)
     q = Objective(emulator, target, weights)

@@ -1,15 +1,21 @@
-"""The profile fields a fit can estimate: each one's search range and the statistics that
-carry its information (:mod:`pegexp.twin.statistics`).
+"""The profile fields a fit can estimate, with their search ranges, and why the others
+are refused.
 
-A field is fittable when some statistic of a trial moves with it by more than the
-noise of a few dozen trials; the statistics named here are those that moved most in
-the sensitivity runs of ``docs/fit.md`` (each field stepped across its range, every
-other at the expert's value, 70 paired trials). Any other profile field is refused
-by name before anything runs: the trials hold nothing that would pin it down.
+Measured by ``benchmarks/twin_sensitivity.py`` (each field stepped across a plausible
+human range, every other at the expert's value, on the paper's 70 trials with common
+random numbers; the largest shift of a moment, in standard errors of a person's moment
+over those trials; the table is in the README):
+
+- fittable (:data:`FITTABLE`): fields that move some moment clearly and whose recovery
+  was checked (``benchmarks/twin_recovery.py``, ``tests/twin``);
+- :data:`UNCHECKED`: fields that move the moments too (by 3.7 to 95 se) but whose
+  recovery has not been checked: refused until it is;
+- every other number field moves no moment by more than about 2 se over its whole
+  range: seventy trials cannot pin it down, whatever the optimiser.
 
 The search ranges span what people do (the sources are the profile's own,
-:class:`pegexp.operator.config.ProfileConfig`), wide enough that a fit is not
-steered by them: an estimate at a range's edge is said so in ``fit.md``.
+:class:`pegexp.operator.config.ProfileConfig`); an estimate at a range's edge is said
+so in ``fit.md``.
 """
 
 from __future__ import annotations
@@ -50,6 +56,15 @@ FITTABLE: dict[str, Fittable] = {
     ),
 }
 DEFAULT_FIELDS = tuple(FITTABLE)
+# Fields that move the moments but whose recovery is not checked (module docstring).
+UNCHECKED = (
+    "plan_lag_s",
+    "fitts_a_s",
+    "tolerance_mm",
+    "touch_depth_mm",
+    "caution_gap_mm",
+    "min_share",
+)
 
 
 class FieldError(PegexpError, ValueError):
@@ -69,6 +84,11 @@ def check_fields(fields: tuple[str, ...]) -> tuple[str, ...]:
         if name not in profile:
             raise FieldError(
                 f"--fields: {name!r} is not a profile field (fittable: {', '.join(FITTABLE)})"
+            )
+        if name in UNCHECKED:
+            raise FieldError(
+                f"--fields: {name!r} moves the trials' statistics, but fitting it has not been "
+                f"checked by parameter recovery; fittable: {', '.join(FITTABLE)}"
             )
         if name not in FITTABLE:
             raise FieldError(

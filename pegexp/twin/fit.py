@@ -103,7 +103,7 @@ def fit_person(
     progress = None if stage is None else stage(f"{rec.label}: the twin x {rec.n} trials")
     rows, ran_twin = _run(check, out / label / "twin", executor, progress, derived=True)
     twin_stats = {k: v[0] for k, v in statistics_table(rows.to_dict("records"), 1, rec.n).items()}
-    twin_moments = Moments(twin_stats, rec.offsets_mm)(np.arange(rec.n)[None, :])[0]
+    twin_moments = Moments(twin_stats, rec.offsets_mm).of_all()
     use = e.used & np.isfinite(twin_moments)
     d = e.target[use] - twin_moments[use]
     q_sim = float(np.sum(d * d / e.se[use] ** 2))

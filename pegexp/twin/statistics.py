@@ -139,6 +139,10 @@ class Moments:
             "time in charge (s)",
         )
 
+    def of_all(self) -> np.ndarray:
+        """(K,) the moments of all the trials."""
+        return self(np.arange(len(self.offsets_mm))[None, :])[0]
+
     def __call__(self, index: np.ndarray) -> np.ndarray:
         """(B, K) moments of the trial sets ``index`` (B, n) (a bootstrap's resamples; one row
         of ``arange(n)`` for the trials themselves)."""

@@ -141,7 +141,8 @@ def csv_text(fits: Sequence[PersonFit]) -> str:
 
 def _person_markdown(fit: PersonFit) -> list[str]:
     e, rec = fit.estimate, fit.recording
-    p_emulated = stats.chi2.sf(e.q_min, e.degrees_of_freedom) if e.degrees_of_freedom > 0 else 1
+    dof = e.degrees_of_freedom
+    p_twin = stats.chi2.sf(fit.q_simulated, dof) if dof > 0 else float("nan")
     lines = [
         f"## {rec.label}: twin-{fit.label}",
         "",
@@ -172,7 +173,8 @@ def _person_markdown(fit: PersonFit) -> list[str]:
         f"Objective at the optimum: Q = {e.q_min:.2f} on the emulator, "
         f"Q = {fit.q_simulated:.2f} with the twin simulated there; "
         f"{e.degrees_of_freedom} degrees of freedom (moments minus fields): "
-        f"p = {p_emulated:.2f} for the emulated Q under a chi-squared reading.",
+        f"p = {p_twin:.2f} for the simulated Q read as chi-squared (a small p: the twin's trials",
+        "differ from the person's more than their noise explains).",
         "",
         "| moment | person | se | twin (emulated) | twin (simulated) | emulator R² |",
         "|:--|--:|--:|--:|--:|--:|",

@@ -52,6 +52,9 @@ class _Fake:
     def __call__(self, index: np.ndarray) -> np.ndarray:
         return self.per_trial[np.atleast_2d(index)].mean(axis=1)
 
+    def of_all(self) -> np.ndarray:
+        return self.per_trial.mean(axis=0)
+
 
 FIELDS = ("visual_delay_s", "motor_noise_fraction")
 

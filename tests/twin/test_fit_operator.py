@@ -144,6 +144,7 @@ def test_a_folder_with_no_operator_trials_is_refused(tmp_path: Path, fitted: Pat
     [
         ("visual_delay", "'visual_delay' is not a profile field"),
         ("tremor_mm", "'tremor_mm' cannot be identified from a person's trials"),
+        ("caution_gap_mm", "has not been checked by parameter recovery"),
         ("visual_delay_s,visual_delay_s", "given twice"),
     ],
 )
