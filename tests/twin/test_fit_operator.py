@@ -111,16 +111,18 @@ def test_sigterm_keeps_the_finished_simulations_and_the_same_command_continues(f
     cmd = [sys.executable, "-m", "pegexp", "fit-operator", str(fitted / "person")]
     cmd += ["--fields", "visual_delay_s", "--design", "4", "--out", str(out), "--workers", "1"]
     design = out.parent / "person" / "design"
+    design.parent.mkdir(parents=True)  # for the log start_and_wait keeps beside the folder
     proc = trial_fakes.start_and_wait(cmd, design, rows=3, timeout_s=120)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) == 128 + signal.SIGTERM
     said = proc.log.read_text()
     assert "simulations are kept in" in said and "run the same command again" in said
     kept = trial_fakes.rows_in(design)
-    assert 3 <= kept < 60 and not out.exists()
+    assert 3 <= kept < 48 and not out.exists()  # 4 candidates x 12 trials, then the twin
+    cmd[-1] = "2"  # continued with two workers: the worker count is no part of the fit
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert f"{60 - kept + 12} simulations run, {kept} already done" in done.stdout
+    assert f"{48 - kept + 12} simulations run, {kept} already done" in done.stdout
     assert out.is_file()
 
 
