@@ -52,7 +52,17 @@ def test_each_of_two_subjects_is_recovered_and_the_population_table_is_written(t
         assert float(row["low"]) <= true <= float(row["high"]), row
     table = (tmp_path / "p" / "fit" / "population.toml").read_text()
     assert "[operator.population.expert]" in table
-    assert all(f'{field} = {{ dist = "normal"' in table for field in twin_recovery.TRUE)
+    # a spread for each field identified for both subjects; the others said left out
+    identified = {
+        f
+        for f in twin_recovery.TRUE
+        if all(r["identified"] == "True" for r in rows if r["field"] == f)
+    }
+    for field in twin_recovery.TRUE:
+        spread = f'{field} = {{ dist = "normal"' in table
+        left_out = f"# {field}: not identified for every person; left out" in table
+        assert (spread, left_out) == (field in identified, field not in identified), field
+    assert identified, "twelve trials a subject identify some field"
     # the table is a population a study draws its subjects from
     study = tmp_path / "study.toml"
     study.write_text(
@@ -60,4 +70,4 @@ def test_each_of_two_subjects_is_recovered_and_the_population_table_is_written(t
         '[conditions.shared]\npolicy = "uncertainty"\noperator = "expert"\n' + table
     )
     spreads = load_protocol(study).operator.population["expert"]
-    assert set(spreads) == set(twin_recovery.TRUE)
+    assert set(spreads) == identified
