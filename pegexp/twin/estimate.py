@@ -47,6 +47,7 @@ DESIGN_SEED = 20170529
 IDENTIFIED_DELTA_Q = stats.chi2.ppf(0.95, 1)  # 3.84: a 95 % profile interval's height
 PROFILE_POINTS = 11
 EDGE_SHARE = 0.02
+RESOLUTION = 1e-9  # a standard error below this share of its moment is rounding, not noise
 # Candidates beyond a quadratic surface's terms: the 70-trial fit of four fields then runs
 # 19 x 70 trials, within ten minutes on two cores.
 SPARE_CANDIDATES = 3  # an estimate this close to a range's end (share of the range) is at its edge
@@ -262,7 +263,10 @@ def estimate(
     ):
         var[success_moment] = max(var[success_moment], success_variance_floor(rate, n))
     se = np.sqrt(person_var + twin_var)
-    weights = np.where(np.isfinite(se) & (se > 0), 1.0 / np.maximum(se, 1e-12) ** 2, 0.0)
+    # A moment whose resamples all agree (one trial at its offset) says nothing of its noise:
+    # it is left out rather than weighted by a rounding error.
+    informative = np.isfinite(se) & (se > RESOLUTION * np.maximum(1.0, np.abs(target)))
+    weights = np.where(informative, 1.0 / np.where(informative, se, 1.0) ** 2, 0.0)
     q = Objective(emulator, target, weights)
     used = q.use
     order = np.argsort([q(zj) for zj in z])

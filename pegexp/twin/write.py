@@ -243,7 +243,7 @@ def figure(fit: PersonFit, out: Path) -> list[Path]:
                 ax.plot(np.full(len(g), x), g, ".", color=colour, ms=3, alpha=0.7)
     axes[0].set(xlabel="lateral offset Δx (mm)", ylabel="success (%)", ylim=(-5, 105))
     axes[0].legend(loc="lower left")
-    axes[1].set(xlabel="lateral offset Δx (mm)", ylabel="completion time (s)")
+    axes[1].set(xlabel="lateral offset Δx (mm)", ylabel="completion time (s; failed: time limit)")
     axes[2].set(xlabel="lateral offset Δx (mm)", ylabel="handle path (mm)")
     for ax in axes:
         ax.set_xticks(levels)
