@@ -130,9 +130,29 @@ def _check_handshake(sock: socket.socket, address: str) -> None:
         )
 
 
-def _run_batch(fn: Callable[[J], R], jobs: Sequence[J]) -> tuple[list[tuple[R, float]], Any]:
+# In a worker process: the run's token and the first copy of its worker function that
+# arrived. Dask may hand a worker the scattered function again (a replica moved between
+# workers, a task stolen to a worker that fetched its own copy); the first copy stays the
+# one used, so a stateful worker function is built once per process and run.
+_RUN_FUNCTION: dict[str, Any] = {}
+
+
+class _Shared:
+    """A run's worker function with the run's token, scattered as one object."""
+
+    def __init__(self, token: str, fn: Callable) -> None:
+        self.token, self.fn = token, fn
+
+
+def _run_batch(shared: _Shared, jobs: Sequence[J]) -> tuple[list[tuple[R, float]], Any]:
     """In a worker: (result, wall time) of each job in turn; stops at the first that raises
-    and returns its position and error (made picklable) as the second item, else None."""
+    and returns its position and error (made picklable) as the second item, else None.
+    ``shared``: the run's worker function and token, as scattered."""
+    token, fn = shared.token, shared.fn
+    if token not in _RUN_FUNCTION:
+        _RUN_FUNCTION.clear()  # a new run: the last one's function goes
+        _RUN_FUNCTION[token] = fn
+    fn = _RUN_FUNCTION[token]
     done: list[tuple[R, float]] = []
     for job in jobs:
         start = time.perf_counter()
@@ -266,7 +286,8 @@ class DaskExecutor:
         # The worker function goes to every worker once and stays there: a stateful one
         # (the trial worker and its PyBullet bench) is then built once per worker process,
         # not once per batch.
-        shared_fn = self.client.scatter(fn, broadcast=True, hash=False)
+        token = f"{socket.gethostname()}-{id(self)}-{time.time_ns()}"
+        shared_fn = self.client.scatter(_Shared(token, fn), broadcast=True, hash=False)
         batches = _Batcher(self.task_s)
         in_flight: dict[distributed.Future, tuple[int, int]] = {}  # future -> job span
         delivered = [False] * len(jobs)
