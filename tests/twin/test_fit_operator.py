@@ -106,9 +106,14 @@ def test_a_second_fit_simulates_nothing_and_writes_the_same_numbers(fitted: Path
     assert (fitted / "person" / "fit" / "fit.csv").read_text() == before
 
 
-def test_sigterm_keeps_the_finished_simulations_and_the_same_command_continues(fitted: Path):
-    out = fitted / "stopped" / "twin-person.toml"
-    cmd = [sys.executable, "-m", "pegexp", "fit-operator", str(fitted / "person")]
+def test_sigterm_keeps_the_finished_simulations_and_the_same_command_continues(tmp_path: Path):
+    # a person of two trials (one per offset), fitted on four candidates: 8 + 2 simulations
+    (tmp_path / "p.toml").write_text(
+        PERSON.replace("[0.0, 10.0, 20.0, 30.0]", "[0.0, 30.0]").replace("runs = 3", "runs = 1")
+    )
+    assert _pegexp("run", "p.toml", "--out", "person", cwd=tmp_path).returncode == 0
+    out = tmp_path / "fit" / "twin-person.toml"
+    cmd = [sys.executable, "-m", "pegexp", "fit-operator", str(tmp_path / "person")]
     cmd += ["--fields", "visual_delay_s", "--design", "4", "--out", str(out), "--workers", "1"]
     design = out.parent / "person" / "design"
     design.parent.mkdir(parents=True)  # for the log start_and_wait keeps beside the folder
@@ -118,11 +123,11 @@ def test_sigterm_keeps_the_finished_simulations_and_the_same_command_continues(f
     said = proc.log.read_text()
     assert "simulations are kept in" in said and "run the same command again" in said
     kept = trial_fakes.rows_in(design)
-    assert 3 <= kept < 48 and not out.exists()  # 4 candidates x 12 trials, then the twin
+    assert 3 <= kept < 8 and not out.exists()  # 4 candidates x 2 trials, then the twin
     cmd[-1] = "2"  # continued with two workers: the worker count is no part of the fit
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert f"{48 - kept + 12} simulations run, {kept} already done" in done.stdout
+    assert f"{8 - kept + 2} simulations run, {kept} already done" in done.stdout
     assert out.is_file()
 
 
@@ -133,9 +138,9 @@ def _fit(*args: str):
     return CliRunner().invoke(main, ["fit-operator", *args])
 
 
-def test_a_folder_with_no_operator_trials_is_refused(tmp_path: Path, fitted: Path):
+def test_a_folder_with_no_operator_trials_is_refused(tmp_path: Path):
     only_machine = tmp_path / "auto.toml"
-    only_machine.write_text(PERSON.split("[conditions.shared]")[0])
+    only_machine.write_text(PERSON.split("[conditions.shared]")[0].replace("runs = 3", "runs = 1"))
     done = _pegexp("run", str(only_machine), "--out", str(tmp_path / "auto"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     trial_fakes.one_line_error(_fit(str(tmp_path / "auto")), "nothing to fit")
