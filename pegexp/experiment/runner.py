@@ -73,6 +73,7 @@ from pegexp.operator.population import draw_profile
 __all__ = [
     "JobFailed",
     "NumericsMismatch",
+    "BenchWorker",
     "TrialWorker",
     "cells",
     "goal_error_z",
@@ -262,22 +263,21 @@ def runs_in_batch(protocol: Protocol) -> Callable[[Mapping[str, Any]], bool]:
     return select
 
 
-class TrialWorker:
-    """The worker function of a protocol run: runs a job's trial on this process's bench.
+class BenchWorker:
+    """The base of the worker functions that run trials on this process's bench (a
+    protocol run's :class:`TrialWorker`, the twin's simulations).
 
-    ``protocols``: each cell's protocol. The trial module
-    (:func:`pegexp.experiment.trial.run_trial` and its ``Bench``) is looked up when the
-    first trial runs, so PyBullet loads only where trials run (and a test can put a
-    stand-in module in its place). The bench is made in the process that first runs a
-    trial and is not pickled.
+    The trial module (:func:`pegexp.experiment.trial.run_trial` and its ``Bench``) is
+    looked up when the first trial runs, so PyBullet loads only where trials run (and a
+    test can put a stand-in module in its place). The bench is made in the process that
+    first runs a trial and is not pickled. Before its first trial a worker compares its
+    machine's numerics with the driver's: it refuses where the difference can change the
+    numbers, and says once where it cannot (:attr:`notice`, for the job's output).
     """
 
-    def __init__(self, protocols: Sequence[Protocol]) -> None:
-        self.protocols = list(protocols)
+    def __init__(self) -> None:
         self._bench = None
-        # The driver's numerics: a worker on another machine compares its own before its
-        # first trial (refuses where the difference can change the numbers).
-        self.numerics = numerics()
+        self.numerics = numerics()  # the driver's
         self._notice: str | None = None
         self._checked = False
 
@@ -295,9 +295,35 @@ class TrialWorker:
             raise NumericsMismatch(f"{message} (the driver's machine differs)")
         self._notice = message
 
-    def __call__(self, job: Job) -> JobOutput:
+    @property
+    def notice(self) -> str | None:
+        return self._notice
+
+    def bench(self):
+        """(the trial module, this process's bench), the numerics checked first."""
         if not self._checked:
             self._check_numerics()
+        trial = importlib.import_module("pegexp.experiment.trial")
+        if self._bench is None:
+            self._bench = trial.Bench()
+        return trial, self._bench
+
+    def close(self) -> None:
+        if self._bench is not None:
+            self._bench.close()
+            self._bench = None
+
+
+class TrialWorker(BenchWorker):
+    """The worker function of a protocol run: runs a job's trial on this process's bench.
+    ``protocols``: each cell's protocol."""
+
+    def __init__(self, protocols: Sequence[Protocol]) -> None:
+        super().__init__()
+        self.protocols = list(protocols)
+
+    def __call__(self, job: Job) -> JobOutput:
+        trial, bench = self.bench()
         p = job.params
         args = (
             self.protocols[job.cell],
@@ -306,19 +332,11 @@ class TrialWorker:
             p["offset_z_mm"] / 1000.0,
             p["seed"],
         )
-        trial = importlib.import_module("pegexp.experiment.trial")
-        if self._bench is None:
-            self._bench = trial.Bench()
-        result, trace = trial.run_trial(*args, bench=self._bench)
+        result, trace = trial.run_trial(*args, bench=bench)
         values = result.as_row()
         if self.protocols[job.cell].person_conditions():  # no station measures in batch
             values.update({c: None for c in STATION_COLUMNS})
-        return JobOutput(values=values, trace=trace, notice=self._notice)
-
-    def close(self) -> None:
-        if self._bench is not None:
-            self._bench.close()
-            self._bench = None
+        return JobOutput(values=values, trace=trace, notice=self.notice)
 
 
 def resolve_out_dir(protocol: Protocol, out_dir: str | Path | None) -> Path:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import importlib
 import json
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -28,8 +27,10 @@ import numpy as np
 
 from pegexp.experiment.jobs import Job, JobOutput, Plan
 from pegexp.experiment.protocol import Protocol
+from pegexp.experiment.runner import BenchWorker
 from pegexp.experiment.schema import protocol_sha256
 from pegexp.operator.config import ProfileConfig
+from pegexp.operator.model import SyntheticOperator
 from pegexp.operator.person import OperatorStreams
 from pegexp.twin.statistics import TRIAL_STATISTICS, trial_statistics
 
@@ -56,9 +57,10 @@ def twin_streams(seed: int, replicate: int = 0) -> OperatorStreams:
     return OperatorStreams(*(np.random.Generator(np.random.PCG64(c)) for c in ss.spawn(3)))
 
 
-class TwinWorker:
+class TwinWorker(BenchWorker):
     """Runs one job: the person's trial ``job.params['trial']`` with candidate
-    ``job.params['candidate']``'s profile. PyBullet is loaded where trials run."""
+    ``job.params['candidate']``'s profile (on this process's bench, the numerics checked as
+    a protocol run's worker checks them)."""
 
     def __init__(
         self,
@@ -67,29 +69,23 @@ class TwinWorker:
         fields: Sequence[str],
         candidates: np.ndarray,
     ) -> None:
+        super().__init__()
         self.protocols = list(protocols)
         self.base = base
         self.fields = tuple(fields)
         self.candidates = np.asarray(candidates, dtype=float)
-        self._bench = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_bench": None}
 
     def profile(self, candidate: int) -> ProfileConfig:
         values = dict(zip(self.fields, self.candidates[candidate].tolist(), strict=True))
         return dataclasses.replace(self.base, **values)
 
     def __call__(self, job: Job) -> JobOutput:
+        trial, bench = self.bench()
         p = job.params
         protocol = self.protocols[job.cell]
-        trial = importlib.import_module("pegexp.experiment.trial")
-        operator_model = importlib.import_module("pegexp.operator.model")
-        if self._bench is None:
-            self._bench = trial.Bench()
-        setup = self._bench.setup(protocol)
+        setup = bench.setup(protocol)
         cfg = protocol.operator
-        operator = operator_model.SyntheticOperator(
+        operator = SyntheticOperator(
             self.profile(p["candidate"]),
             cfg.hand,
             setup.trajectory,
@@ -102,19 +98,14 @@ class TwinWorker:
             p["offset_x_mm"] / 1000.0,
             p["offset_z_mm"] / 1000.0,
             p["seed"],
-            bench=self._bench,
+            bench=bench,
             operator=operator,
         )
         row = result.as_row()
         stats = trial_statistics(
             row, trace, cfg.camera, setup.goal_below_hole_m, protocol.outcome.time_limit_s
         )
-        return JobOutput(values={"outcome": row["outcome"], **stats})
-
-    def close(self) -> None:
-        if self._bench is not None:
-            self._bench.close()
-            self._bench = None
+        return JobOutput(values={"outcome": row["outcome"], **stats}, notice=self.notice)
 
 
 COLUMNS: dict[str, type] = {
