@@ -53,16 +53,17 @@ class Recording:
 
 
 def _subject_keys(trials: pd.DataFrame) -> pd.Series:
-    """Each trial's person: the station's label when it has one, else the subject number."""
-    numbers = trials["subject"].astype(int).astype(str) if "subject" in trials else None
+    """Each trial's person: the station's label when it has one, else "subject N" for a
+    drawn subject, else '' (the protocol's one person)."""
+    if "subject" in trials:
+        numbers = trials["subject"].astype(int)
+        keys = numbers.map(lambda s: "" if s == 0 else f"subject {s}")
+    else:
+        keys = pd.Series([""] * len(trials), index=trials.index)
     if "subject_label" in trials:
         labels = trials["subject_label"].fillna("").astype(str)
-        if numbers is not None:
-            return labels.where(labels != "", "subject " + numbers)
-        return labels
-    if numbers is None:
-        return pd.Series([""] * len(trials), index=trials.index)
-    return numbers.map(lambda s: "" if s == "0" else f"subject {s}")
+        keys = labels.where(labels != "", keys)
+    return keys
 
 
 def operator_conditions(protocol: Protocol) -> list[str]:
