@@ -274,22 +274,3 @@ def write_fit(
     written.append(write_text_atomic(folder / "fit.md", markdown(fits)))
     written.append(write_text_atomic(folder / "fit.csv", csv_text(fits)))
     return written
-
-
-def recovery_rows(fit: PersonFit, truth: dict[str, float]) -> list[dict[str, object]]:
-    """Per field: the true value, the estimate, the interval and whether it covers it."""
-    e = fit.estimate
-    out = []
-    for i, f in enumerate(e.fields):
-        lo, hi = e.interval[i]
-        out.append(
-            {
-                "field": f,
-                "true": truth[f],
-                "estimate": float(e.value[i]),
-                "low": float(lo),
-                "high": float(hi),
-                "covered": bool(lo <= truth[f] <= hi),
-            }
-        )
-    return out
